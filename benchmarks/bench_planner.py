@@ -3,9 +3,10 @@
 Run: `.venv/bin/python benchmarks/bench_planner.py [repeats]` (default 3). For each task it prints IPOPT's status,
 iterations, the optimal t_f, IPOPT's own wall time (t_wall_total) and the wall time of the whole call (building
 the CasADi Opti problem, the initial guess and the residual check included), median over the repeats, plus one
-warm-started re-solve. The tasks follow §5.4 / Fig. 5.7 where the planner covers them (HH, obstacle avoidance over
-and around the Fig. 5.2 cube, with (5.19) and with (5.20), payload and quadrotor waypoint triangles of Fig. 5.3a);
-payload throwing and the window tasks are not implemented.
+warm-started re-solve. The tasks compare formulations on §5.4 tasks built in code (HH; the Fig. 5.2 cube with the
+obstacle constraints at the nodes only, with interval midpoints, with (5.20); a payload ceiling that forces the
+lateral detour; the Fig. 5.3a waypoint triangles). The shipped scenario files (HH … MW, with the throw and the
+window tasks) and Table 5.2 are timed by benchmarks/planner.py.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The planner's figures (dissertation chapter 5): each shipped scenario's solve time, and Table 5.2's scalability
 study.
 
-1. Every problem in missions/planning/ solved ``--repeats`` times (default 10): status, iterations, t_f, and the
-   whole call's wall time (A* guess, building the NLP, IPOPT, the residual check) — mean, min, max.
+1. Every problem in missions/planning/ solved ``--repeats`` times (default 10), in §5.5's order: nodes, status,
+   iterations, t_f, the whole call's wall time (guess, building the NLP, IPOPT, the residual and input checks) —
+   mean, min, max — and the peak thrust and moment the plan asks for by flatness.
 2. Table 5.2: the payload from [0, −2.5, 1] to [0, 2.5, 1] through 1…``--max-obstacles`` random 0.5 m cubes whose
    centres are drawn uniformly so that each lies inside S = [−1.5, 1.5]² × [0, 2]; the payload confined to
    W = [−1.5, 1.5] × [−3, 3] × [0, 2]; Table 5.1 vehicle, 50 nodes, the A* initial guess and the minimum-penetration
@@ -10,7 +11,8 @@ study.
    succeed. Printed per count: mean, std, min, max of the wall time over the successful trials, and the failures.
    The dissertation's Table 5.2: 5.7 s mean for one obstacle, 342.9 s for twelve with 10 failures.
 
-Run: `.venv/bin/python benchmarks/planner.py [--repeats 10] [--trials 20] [--max-obstacles 12] [--counts 1,4,8]`.
+Run: `.venv/bin/python benchmarks/planner.py [--repeats 10] [--trials 20] [--max-obstacles 12] [--counts 1,4,8]
+[--skip-scenarios | --skip-table]`.
 """
 
 from __future__ import annotations
@@ -43,9 +45,16 @@ W_LOWER, W_UPPER = np.array([-1.5, -3.0, 0.0]), np.array([1.5, 3.0, 2.0])
 SIDE = 0.5
 
 
+SECTION_5_5_ORDER = ["HH", "VO", "HO", "GO", "PT", "QW", "PW", "NW", "SW", "MW"]
+
+
 def scenarios(repeats: int) -> None:
-    print(f"{'scenario':10s} {'status':22s} {'iter':>5s} {'t_f [s]':>8s} {'mean [s]':>9s} {'min':>6s} {'max':>6s}")
-    for path in sorted((ROOT / "missions" / "planning").glob("*.yaml")):
+    paths = sorted((ROOT / "missions" / "planning").glob("*.yaml"))
+    rank = {name: i for i, name in enumerate(SECTION_5_5_ORDER)}
+    paths.sort(key=lambda p: (rank.get(p.stem, len(rank)), p.stem))
+    print(f"{'scenario':10s} {'N':>4s} {'status':22s} {'iter':>5s} {'t_f [s]':>8s} {'mean [s]':>9s} {'min':>6s} "
+          f"{'max':>6s} {'f peak [N]':>11s} {'M peak [N·m]':>13s}")  # fmt: skip
+    for path in paths:
         problem = problem_file.load(path)
         times, result = [], None
         for _ in range(repeats):
@@ -53,8 +62,11 @@ def scenarios(repeats: int) -> None:
             result = problem.solve()
             times.append(time.perf_counter() - t0)
         a = np.array(times)
-        print(f"{problem.name:10s} {result.status:22s} {result.iterations:5d} {result.t_f:8.2f} {a.mean():9.2f} "
-              f"{a.min():6.2f} {a.max():6.2f}", flush=True)  # fmt: skip
+        u = result.inputs or {"f_peak_N": float("nan"), "M_peak_Nm": float("nan"), "violation": ""}
+        over = "  over the limits" if u["violation"] else ""
+        print(f"{problem.name:10s} {problem.settings.nodes:4d} {result.status:22s} {result.iterations:5d} "
+              f"{result.t_f:8.2f} {a.mean():9.2f} {a.min():6.2f} {a.max():6.2f} {u['f_peak_N']:11.2f} "
+              f"{u['M_peak_Nm']:13.3f}{over}", flush=True)  # fmt: skip
 
 
 def crowded_trial(n: int, rng) -> tuple[bool, float, str]:
@@ -100,9 +112,12 @@ def main() -> None:
     ap.add_argument("--counts", help="comma-separated obstacle counts (default 1…max)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-scenarios", action="store_true")
+    ap.add_argument("--skip-table", action="store_true", help="only the scenarios")
     args = ap.parse_args()
     if not args.skip_scenarios:
         scenarios(args.repeats)
+    if args.skip_table:
+        return
     counts = [int(c) for c in args.counts.split(",")] if args.counts else list(range(1, args.max_obstacles + 1))
     table_5_2(args.trials, counts, args.seed)
 

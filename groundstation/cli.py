@@ -110,7 +110,10 @@ def cmd_plan(args) -> int:
     out = Path(args.output)
     problem_file.write_plan(result, out, problem)
     report = {"problem": problem.name, "status": result.status, "success": result.success, "t_f": result.t_f,
-              "solve_time_s": result.solve_time, "iterations": result.iterations, "plan": str(out)}  # fmt: skip
+              "solve_time_s": result.solve_time, "iterations": result.iterations, "plan": str(out),
+              "inputs": result.inputs}  # fmt: skip
+    if result.flight_time is not None:
+        report["throw_flight_time_s"] = result.flight_time
     if args.plot:
         from groundstation.planning.plot import plot_plan
 
@@ -121,6 +124,14 @@ def cmd_plan(args) -> int:
     elif result.success:
         print(f"{problem.name}: {result.status} in {result.solve_time:.2f} s ({result.iterations} iterations), "
               f"t_f = {result.t_f:.2f} s → {out}")  # fmt: skip
+        if result.flight_time is not None:
+            print(f"  released at t_f, lands on the target {result.flight_time:.2f} s later")
+        u = result.inputs
+        print(f"  inputs by flatness: thrust ≤ {u['f_peak_N']:.2f} N (f_max {u['f_max_N']:.2f}), moment ≤ "
+              f"{u['M_peak_Nm']:.3f} N·m (M_max {u['M_max_Nm']:.3f}), slack {u['slack_time_s']:.2f} s")  # fmt: skip
+        if u["violation"]:
+            print(f"  warning: the plan exceeds the vehicle's input limits: {u['violation']}; missions refuse it",
+                  file=sys.stderr)  # fmt: skip
     else:
         print(f"{problem.name}: no plan — IPOPT: {result.status}; {result.message} ({out} records the failed solve)",
               file=sys.stderr)  # fmt: skip

@@ -8,7 +8,8 @@ settings and an ordered list of steps. Each step is a one-key mapping, ``- <kind
     track     {vehicle, path, point, controller}          a path: spline | circle | square | waypoints
     grasp     {vehicle, target: payload/plate, attempts}  Fig. 6.3 with the hybrid modes of Fig. 6.4
     lift      {payload, by, height, duration}             one carrier: its payload law; several: centralized §6.4
-    carry     {payload, by, path}                         the payload's centre along a path (relative to where it is)
+    carry     {payload, by, path}                         the payload's centre along a path (relative to where it is;
+                                                          a planned path: its gripper along the plan, one carrier)
     place     {payload, by, duration}                     down to where it rests on the ground
     release   {vehicles, rise}                            magnet off, grippers up by ``rise``
     land      {vehicles?}                                 the autopilot's land mode, done when disarmed
@@ -20,7 +21,7 @@ settings and an ordered list of steps. Each step is a one-key mapping, ``- <kind
 Every step also takes ``timeout`` [s] (its default depends on the step), ``on_fail: abort | continue`` and a
 ``label``. Paths: ``spline: {to | by, duration}``, ``circle: {radius, center | offset, a, c, duration}`` (3.49),
 ``square: {side, leg, plane}``, ``waypoints: {points, leg, relative}``, ``planned: {file | problem}`` (chapter 5,
-for ``point: gripper``). Positions are metres, world ENU.
+for ``track`` with ``point: gripper`` and for ``carry`` by one vehicle). Positions are metres, world ENU.
 
 Semantic checks after the schema: vehicles, payloads and plates exist; a grasp target names a plate; heights keep
 the grippers above ground and the quadrotors inside the geofence; a carry's carriers are distinct; one vehicle is not
@@ -82,7 +83,9 @@ class WaypointsPath(_Strict):
 class PlannedPath(_Strict):
     """A payload trajectory from the chapter-5 planner: a plan file (``groundstation plan``) or a problem file solved
     when the mission is loaded; either relative to the mission file. The plan is flown where it was planned
-    (absolute positions), so the point must already be near its start."""
+    (absolute positions), so the point must already be near its start. The plan's payload is the cable end: in
+    ``track`` (point: gripper) the gripper flies it; in ``carry`` (one carrier) the gripper holding the payload flies
+    it and the payload follows at its grasp offset."""
 
     file: str | None = None
     problem: str | None = None
@@ -444,7 +447,11 @@ def _check(m: Mission) -> list[ConfigProblem]:
         elif kind in ("lift", "carry", "place"):
             payload((*where, "payload"), s.payload)
             if kind == "carry" and s.path.planned is not None:
-                out.append(src.problem((*where, "path", "planned"), "planned paths are flown by track steps"))
+                if len(s.by) != 1:
+                    out.append(src.problem((*where, "path", "planned"), "a planned path is for one quadrotor with a "
+                                           "suspended load (chapter 5): carry it with one vehicle"))  # fmt: skip
+                else:
+                    plan(where, s.path.planned, vehicles.get(s.by[0]), "gripper")
             if len(set(s.by)) != len(s.by):
                 out.append(src.problem((*where, "by"), "a vehicle is listed twice"))
             for k, n in enumerate(s.by):
@@ -511,6 +518,13 @@ def load_plan(spec: PlannedPath, base: Path):
     return problem_file.PlannedTrajectory(problem_file.plan_document(result, problem), spec.problem)
 
 
+def _path_words(path: Path_) -> str:
+    if path.kind == "planned":
+        source = path.planned.file or path.planned.problem
+        return f"the plan {Path(source).stem}"
+    return f"a {path.kind}"
+
+
 def _vehicles_of(kind: str, s: StepBase, all_vehicles: list[str]) -> list[str]:
     if kind in ("goto", "track", "grasp", "params"):
         return [s.vehicle]
@@ -533,13 +547,13 @@ def step_label(kind: str, s) -> str:
         where = s.position if s.position is not None else f"+{list(s.offset)}"
         return f"{s.vehicle} {s.point} to {list(where) if s.position is not None else where}"
     if kind == "track":
-        return f"{s.vehicle} {s.point} tracks a {s.path.kind}"
+        return f"{s.vehicle} {s.point} tracks {_path_words(s.path)}"
     if kind == "grasp":
         return f"{s.vehicle} grasps {s.target}"
     if kind == "lift":
         return f"lift {s.payload} by {s.height:g} m ({', '.join(s.by)})"
     if kind == "carry":
-        return f"carry {s.payload} along a {s.path.kind} ({', '.join(s.by)})"
+        return f"carry {s.payload} along {_path_words(s.path)} ({', '.join(s.by)})"
     if kind == "place":
         return f"place {s.payload} ({', '.join(s.by)})"
     if kind == "release":

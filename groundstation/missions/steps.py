@@ -212,10 +212,7 @@ def track(ctx: Context, s: schema.Track, metrics: dict) -> Ticks:
     start = (v.state.x_Q if s.point == "quadrotor" else v.state.x_L).copy()
     traj, duration = path_trajectory(s.path, start, ctx.mission.plans)
     if s.path.kind == "planned":
-        gap = float(np.linalg.norm(start - traj.start))
-        if gap > PLAN_START_TOLERANCE:
-            raise StepFailedError(f"{s.vehicle}'s gripper is {gap:.2f} m from the plan's start {traj.start.round(2)}:"
-                                  " fly it there first (goto with point: gripper)")  # fmt: skip
+        _check_plan_start(s.vehicle, start, traj)
     _fly(ctx, v, s.point, traj, duration, s.controller)
     errors = []
     end = ctx.t + duration
@@ -223,6 +220,13 @@ def track(ctx: Context, s: schema.Track, metrics: dict) -> Ticks:
         yield
         errors.append(float(np.linalg.norm(v.error)))
     metrics.update(_stats("tracking_error_m", errors), point=s.point, vehicle=s.vehicle)
+
+
+def _check_plan_start(name: str, gripper: np.ndarray, plan) -> None:
+    gap = float(np.linalg.norm(gripper - plan.start))
+    if gap > PLAN_START_TOLERANCE:
+        raise StepFailedError(f"{name}'s gripper is {gap:.2f} m from the plan's start {plan.start.round(2)}: fly it "
+                              "there first (goto with point: gripper, or lift to the plan's start)")  # fmt: skip
 
 
 def _stats(prefix: str, values: list[float]) -> dict:
@@ -319,6 +323,13 @@ def lift(ctx: Context, s: schema.Lift, metrics: dict) -> Ticks:
 
 def carry(ctx: Context, s: schema.Carry, metrics: dict) -> Ticks:
     _require_held(ctx, s.payload, s.by)
+    if s.path.kind == "planned":  # the plan is the carrier's cable end (one carrier, checked with the mission)
+        v = ctx.vehicle(s.by[0])
+        plan, duration = path_trajectory(s.path, v.state.x_L, ctx.mission.plans)
+        _check_plan_start(s.by[0], v.state.x_L, plan)
+        grip = v.state.x_L - ctx.gs.intake[s.payload].position  # the gripper's offset from the payload's centre
+        yield from _carry_along(ctx, s.payload, s.by, Shifted(plan, -grip), duration, metrics, offset=grip)
+        return
     start = _carry_start(ctx, s.payload)
     traj, duration = path_trajectory(s.path, start)
     yield from _carry_along(ctx, s.payload, s.by, traj, duration, metrics)
@@ -376,9 +387,12 @@ def _carry_start(ctx: Context, payload: str) -> np.ndarray:
     return ctx.gs.intake[payload].position.copy()
 
 
-def _carry_along(ctx: Context, payload: str, by: list[str], traj, duration: float, metrics: dict) -> Ticks:
-    """The payload's centre along ``traj``: one carrier flies its cable end by the payload law (offset kept),
-    several by the centralized controller (§6.4). Collects the payload tracking error (mocap) into ``metrics``."""
+def _carry_along(
+    ctx: Context, payload: str, by: list[str], traj, duration: float, metrics: dict, offset: np.ndarray | None = None
+) -> Ticks:
+    """The payload's centre along ``traj``: one carrier flies its cable end by the payload law at ``offset`` from
+    the centre (default: where it is now, so the reference does not jump), several by the centralized controller
+    (§6.4). Collects the payload tracking error (mocap) into ``metrics``."""
     gs = ctx.gs
     track_ = gs.intake[payload]
     errors: list[float] = []
@@ -386,7 +400,8 @@ def _carry_along(ctx: Context, payload: str, by: list[str], traj, duration: floa
         v = ctx.vehicle(by[0])
         v.carried_mass = ctx.lab.payload(payload).total_mass
         # The welded gripper keeps its place on the payload: its cable end flies the path shifted by that offset.
-        offset = v.state.x_L - traj.derivatives(0.0, 0)[0]
+        if offset is None:
+            offset = v.state.x_L - traj.derivatives(0.0, 0)[0]
         v.track_payload(Shifted(traj, offset), duration, ctx.t, ctx.controller())
         t0 = ctx.t
 

@@ -52,7 +52,7 @@ def astar_path(
     """Payload waypoints from the start to the goal through free voxels (start and goal included), or a
     ValueError when none connects them within the grid (the start/goal bounding box grown by ``margin``, clipped to
     the task's workspace)."""
-    start, goal = task.start.position, task.goal.position
+    start, goal = task.start.position, task.end_position
     need = task.d_min if clearance is None else clearance
     lo = np.minimum(start, goal) - margin
     hi = np.maximum(start, goal) + margin

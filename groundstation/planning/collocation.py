@@ -29,6 +29,11 @@ Constraints:
   −q·e₃ ≥ cos α_max;
 - start and goal (the orders given in each :class:`BoundaryState`), waypoints (5.24) on x_L or
   x_Q = x_L − l q at a node, an optional payload workspace box;
+- node guides of the state-guided window task (§5.4): at a node, the payload in a box and the swing angle α,
+  cos α = −q·e₃, at least α_min;
+- payload throwing (5.25) instead of a goal: x_L(t_f) + ẋ_L(t_f) t_r − ½ g t_r² e₃ = x_t with the flight time t_r
+  a decision variable in ``Throw.flight_time_bounds`` (the ballistic flight after the release is not checked
+  against obstacles);
 - obstacles (5.16)–(5.23) by the dual formulation (5.19), or with the penetration slack of (5.20) — with the
   corrections to (5.19), (5.20) and (5.23) described in :mod:`groundstation.planning.obstacles`. They are imposed at
   the nodes (as in the text) and, by default, also at the midpoint of every interval on the interpolating
@@ -38,9 +43,10 @@ Constraints:
 
 Cost (5.12), with the Δt_k of its bullet list restored on the first two terms (errata, chapter 5; checked in
 ``tests/planning/test_printed_equations.py``: with the weights the sum is a quadrature of ∫ x_L⁽⁶⁾ᵀQ x_L⁽⁶⁾ dt,
-independent of N, while the printed sum grows like N):
+independent of N, while the printed sum grows like N; R0_k is R0 at every node unless
+``CostWeights.R0_schedule`` sets pieces, the mode-guided window task of §5.4):
 
-    J = S_f t_f + Σ_k w_k [x_L⁽⁶⁾ᵀ Q x_L⁽⁶⁾ + R0 T + R1 (l0 − l)]_k + R2 Σ_{k≥1} (l_k − l_{k−1})² Δt + K Σ s,
+    J = S_f t_f + Σ_k w_k [x_L⁽⁶⁾ᵀ Q x_L⁽⁶⁾ + R0_k T + R1 (l0 − l)]_k + R2 Σ_{k≥1} (l_k − l_{k−1})² Δt + K Σ s,
 
 w_k the trapezoidal weights Δt (½, 1, …, 1, ½), so that the sums are quadratures of the integrals of the
 bullet list (the printed Σ_{k=1}^N … Δt_k has N weights for N − 1 intervals). The R2 term is kept as printed
@@ -73,12 +79,15 @@ O(Δt²)). T and l are linear; q is the normalised linear interpolant (nlerp); x
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from groundstation.planning import guess as guesses
+from groundstation.planning import inputs
 from groundstation.planning.obstacles import DualInit, dual_distance, dual_residual, heuristic_dual_init
 from groundstation.planning.problem import (
     DERIVATIVE_ORDER,
@@ -87,6 +96,7 @@ from groundstation.planning.problem import (
     ObstacleFormulation,
     SolverSettings,
     Task,
+    Throw,
     VehicleParams,
     WaypointTarget,
 )
@@ -130,6 +140,11 @@ class PlanResult:
     q: np.ndarray  # (N, 3)
     x_Q: np.ndarray  # (N, 3) m, x_L − l q
     residuals: dict[str, float]
+    flight_time: float | None = None  # s, t_r of a throw (5.25): release at t_f, at the target t_f + t_r
+    # thrust and moment the plan asks for by flatness against the vehicle's limits
+    # (groundstation.planning.inputs.input_summary); not part of ``success``: a plan over the limits is still the
+    # NLP's solution, and missions refuse to fly it
+    inputs: dict = field(default_factory=dict)
     # per point set (nodes, then each check fraction) and obstacle: λ (m, M), μ (6, M), s (M,); M = N or N − 1
     duals: tuple[DualInit, ...] = ()
     lam_g: np.ndarray | None = field(default=None, repr=False)  # IPOPT's constraint multipliers, for warm starts
@@ -187,6 +202,7 @@ class _Nlp:
     l: ca.MX
     q: ca.MX  # (3, N)
     t_f: ca.MX | float
+    t_r: ca.MX | None  # flight time of a throw (5.25)
     duals: list  # per point set and obstacle (lam (m, M), mu (6, M), s (1, M) or None)
     cost: ca.MX
 
@@ -231,7 +247,7 @@ def _build(
 
     _constrain_chain(opti, X, dt, scales, vehicle)
     _constrain_cable(opti, X, T, l, q, vehicle, settings.complementarity_eps)
-    _constrain_task(opti, X, l, q, task, scales)
+    t_r = _constrain_task(opti, X, l, q, task, scales, vehicle.g)
     duals = []
     for fraction in obstacle_fractions(settings):
         points = (X[0], l, q) if fraction is None else _interval_points(X[0], X[1], l, q, dt, fraction)
@@ -240,7 +256,7 @@ def _build(
     penetration = sum((ca.sum2(s) for _, _, s in duals if s is not None), ca.MX(0))
     cost = _cost(X, T, l, t_f, dt, vehicle, weights) + weights.K_penetration * penetration
     opti.minimize(cost)
-    return _Nlp(opti=opti, X=X, T=T, l=l, q=q, t_f=t_f, duals=duals, cost=cost)
+    return _Nlp(opti=opti, X=X, T=T, l=l, q=q, t_f=t_f, t_r=t_r, duals=duals, cost=cost)
 
 
 def _constrain_chain(opti: ca.Opti, X: list, dt, scales: list[float], vehicle: VehicleParams) -> None:
@@ -268,10 +284,13 @@ def _constrain_cable(opti: ca.Opti, X: list, T, l, q, vehicle: VehicleParams, ep
     opti.subject_to(-q[2, :] >= np.cos(vehicle.alpha_max))
 
 
-def _constrain_task(opti: ca.Opti, X: list, l, q, task: Task, scales: list[float]) -> None:
-    """Start and goal states, (5.24) waypoints on x_L or x_Q = x_L − l q, the payload workspace box."""
+def _constrain_task(opti: ca.Opti, X: list, l, q, task: Task, scales: list[float], g: float) -> ca.MX | None:
+    """Start and goal states, (5.24) waypoints on x_L or x_Q = x_L − l q, node guides, the payload workspace box,
+    the throw (5.25); returns the throw's flight time t_r (None without a throw)."""
     N = l.shape[1]
     for state, node in ((task.start, 0), (task.goal, N - 1)):
+        if state is None:
+            continue
         opti.subject_to(X[0][:, node] == _col(state.position))
         for i, value in enumerate(state.derivatives, start=1):
             opti.subject_to(X[i][:, node] / scales[i] == _col(value) / scales[i])
@@ -285,10 +304,44 @@ def _constrain_task(opti: ca.Opti, X: list, l, q, task: Task, scales: list[float
             opti.subject_to(opti.bounded(p - wp.tolerance, point, p + wp.tolerance))
         else:
             opti.subject_to(point == p)
+    for guide in task.guides:
+        if not -N <= guide.node < N:
+            raise ValueError(f"guide node {guide.node} outside the {N} nodes")
+        k = guide.node % N
+        if guide.payload_lower is not None:
+            opti.subject_to(X[0][:, k] >= _col(guide.payload_lower))
+        if guide.payload_upper is not None:
+            opti.subject_to(X[0][:, k] <= _col(guide.payload_upper))
+        if guide.swing_min is not None:
+            opti.subject_to(-q[2, k] <= np.cos(guide.swing_min))
     if task.payload_lower is not None:
         opti.subject_to(ca.vec(X[0] - ca.repmat(_col(task.payload_lower), 1, N)) >= 0)
     if task.payload_upper is not None:
         opti.subject_to(ca.vec(ca.repmat(_col(task.payload_upper), 1, N) - X[0]) >= 0)
+    if task.throw is None:
+        return None
+    t_r = opti.variable()
+    lo, hi = task.throw.flight_time_bounds
+    opti.subject_to(opti.bounded(lo, t_r, hi))
+    landing = X[0][:, N - 1] + X[1][:, N - 1] * t_r - _col(0.5 * g * E3) * t_r**2
+    opti.subject_to(landing == _col(task.throw.target))
+    # a guess: the fall from the guess's release height, plus some flight
+    drop = max(float(task.end_position[2] - task.throw.target[2]), 0.0)
+    opti.set_initial(t_r, float(np.clip(math.sqrt(2.0 * drop / g) + 0.5, lo, hi)))
+    return t_r
+
+
+def ballistic_miss(task_throw: Throw, x_r: np.ndarray, v_r: np.ndarray, g: float) -> tuple[float, float]:
+    """(flight time [s], miss distance [m]) of a payload released at x_r with v_r, solved independently of the
+    NLP: t_r is the descending root of the vertical equation of (5.25), the miss the horizontal distance to the
+    target then (inf when the release never comes down to the target's height)."""
+    dz = x_r[2] - task_throw.target[2]
+    disc = v_r[2] ** 2 + 2.0 * g * dz
+    if disc < 0.0:
+        return math.nan, math.inf
+    t_r = (v_r[2] + math.sqrt(disc)) / g
+    miss = float(np.linalg.norm(x_r[:2] + v_r[:2] * t_r - task_throw.target[:2]))
+    return t_r, miss
 
 
 def _cost(X: list, T, l, t_f, dt, vehicle: VehicleParams, weights: CostWeights):
@@ -297,7 +350,8 @@ def _cost(X: list, T, l, t_f, dt, vehicle: VehicleParams, weights: CostWeights):
     w = np.ones(N)
     w[[0, -1]] = 0.5
     x6 = X[DERIVATIVE_ORDER]
-    running = ca.sum1(ca.repmat(_col(weights.Q), 1, N) * x6**2) + weights.R0 * T + weights.R1 * (vehicle.l0 - l)
+    R0 = _row(weights.R0_per_node(N))
+    running = ca.sum1(ca.repmat(_col(weights.Q), 1, N) * x6**2) + R0 * T + weights.R1 * (vehicle.l0 - l)
     return weights.S_f * t_f + dt * ca.dot(_row(w), running) + weights.R2 * dt * ca.sumsqr(l[1:] - l[:-1])
 
 
@@ -361,8 +415,10 @@ def _signature(task: Task, settings: SolverSettings) -> tuple:
     return (
         settings.nodes,
         settings.t_f_fixed is None,
-        tuple(len(s.derivatives) for s in (task.start, task.goal)),
+        tuple(-1 if s is None else len(s.derivatives) for s in (task.start, task.goal)),
         tuple((wp.node, wp.tolerance > 0.0, wp.target) for wp in task.waypoints),
+        tuple((g.node, g.payload_lower is None, g.payload_upper is None, g.swing_min is None) for g in task.guides),
+        task.throw is None,
         tuple(o.A.shape for o in task.obstacles),
         task.obstacle_formulation,
         settings.obstacle_checks_per_interval,
@@ -432,6 +488,7 @@ def node_residuals(
     q: np.ndarray,
 ) -> dict[str, float]:
     """Independent numpy check of the constraints at the nodes; every entry is a violation (0 when satisfied).
+    A throw is checked by :func:`ballistic_miss` from the release state alone (not with the solver's t_r).
 
     Collocation defects and derivative bounds are relative (to the level's magnitude, resp. its bound); the rest
     are absolute in their units (N, m, 1).
@@ -449,6 +506,8 @@ def node_residuals(
         bounds = max(bounds, float(np.max(np.abs(x_L[i]) - b)) / b)
     boundary = 0.0
     for state, node in ((task.start, 0), (task.goal, N - 1)):
+        if state is None:
+            continue
         boundary = max(boundary, float(np.max(np.abs(x_L[0, node] - state.position))))
         for i, value in enumerate(state.derivatives, start=1):
             boundary = max(
@@ -459,6 +518,20 @@ def node_residuals(
         k = wp.node % N
         point = x_L[0, k] if wp.target is WaypointTarget.PAYLOAD else x_L[0, k] - l[k] * q[k]
         waypoint = max(waypoint, float(np.max(np.abs(point - wp.position))) - wp.tolerance)
+    guide = 0.0
+    for gd in task.guides:
+        k = gd.node % N
+        if gd.payload_lower is not None:
+            guide = max(guide, float(np.max(gd.payload_lower - x_L[0, k])))
+        if gd.payload_upper is not None:
+            guide = max(guide, float(np.max(x_L[0, k] - gd.payload_upper)))
+        if gd.swing_min is not None:
+            guide = max(guide, float(-q[k, 2] - np.cos(gd.swing_min)))
+    throw = 0.0
+    if task.throw is not None:
+        t_r, miss = ballistic_miss(task.throw, x_L[0, -1], x_L[1, -1], vehicle.g)
+        lo, hi = task.throw.flight_time_bounds
+        throw = miss if math.isnan(t_r) else max(miss, lo - t_r, t_r - hi)
     workspace = 0.0
     if task.payload_lower is not None:
         workspace = max(workspace, float(np.max(task.payload_lower - x_L[0])))
@@ -475,6 +548,8 @@ def node_residuals(
         "derivative_bounds": max(bounds, 0.0),
         "boundary": boundary,
         "waypoints": max(waypoint, 0.0),
+        "guides": max(guide, 0.0),
+        "throw": max(throw, 0.0),
         "workspace": workspace,
     }
 
@@ -600,6 +675,7 @@ def _result(nlp: _Nlp, value, task: Task, vehicle: VehicleParams, settings: Solv
     l = np.asarray(value(nlp.l)).reshape(N)
     q = np.asarray(value(nlp.q)).reshape(3, N).T
     t_f = float(value(nlp.t_f)) if isinstance(nlp.t_f, ca.MX) else float(nlp.t_f)
+    t_r = None if nlp.t_r is None else float(value(nlp.t_r))
     duals = tuple(
         DualInit(
             np.asarray(value(lam)).reshape(lam.shape),
@@ -623,9 +699,9 @@ def _result(nlp: _Nlp, value, task: Task, vehicle: VehicleParams, settings: Solv
         lam_g = np.asarray(value(nlp.opti.lam_g)).reshape(-1)
     except RuntimeError:
         lam_g = None
-    return PlanResult(
+    result = PlanResult(
         status=status,
-        success=ipopt_ok and residual_ok,
+        success=bool(ipopt_ok and residual_ok),
         message=message,
         iterations=int(stats.get("iter_count", -1)),
         solve_time=float(stats.get("t_wall_total", float("nan"))),
@@ -638,7 +714,11 @@ def _result(nlp: _Nlp, value, task: Task, vehicle: VehicleParams, settings: Solv
         q=q,
         x_Q=x_L[0] - l[:, None] * q,
         residuals=residuals,
+        flight_time=t_r,
         duals=duals,
         lam_g=lam_g,
         signature=signature,
     )
+    if not result.success:
+        return result
+    return dataclasses.replace(result, inputs=inputs.input_summary(result, vehicle))

@@ -6,7 +6,8 @@ the project's stacked derivatives, the tension T, the distance l and the cable d
 from the guess's payload acceleration through (5.9) and l = l0 (taut), as §5.5 suggests; for a free fall
 (ẍ_L + g e₃ = 0) q is set to −e₃ and T to 0.
 
-- :func:`straight_line_guess` — rest to rest along the segment start → goal with the time law
+- :func:`straight_line_guess` — rest to rest along the segment start → goal (for a throw (5.25): → the throw's
+  release guess, half way to the target) with the time law
   s(τ) = ∫₀^τ σ⁶(1 − σ)⁶ dσ / B(7, 7) (degree 13), whose derivatives 1…6 vanish at both ends, so the guess
   meets the hover boundary conditions and is smooth enough for the derivative chain.
 - :func:`waypoint_guess` — the default when the task has waypoints: rest to rest on each leg between consecutive
@@ -15,6 +16,9 @@ from the guess's payload acceleration through (5.9) and l = l0 (taut), as §5.5 
 - :func:`polyline_guess` — the straight-line time law along the arc length of a polyline. This is the hook for a
   search-based guess (§5.5 suggests A*): give it the A* path's points. Corners make the higher derivatives
   discontinuous; they are set from the segment direction (x⁽ᵏ⁾ = P′(σ) σ⁽ᵏ⁾), which is exact on each segment.
+- :func:`slack_guess` — the mode-guided window task (§5.4): another guess with the cable slack (T = 0,
+  l = l0/2) on the nodes where the tension cost R0 is raised, so IPOPT starts on the slack side of the
+  complementarity (5.10) there (from a taut guess it stays taut and reports the window infeasible).
 - a previous :class:`~groundstation.planning.collocation.PlanResult` warm-starts a new solve (see
   :func:`groundstation.planning.collocation.solve`).
 
@@ -96,7 +100,7 @@ def _legs(task: Task, vehicle: VehicleParams, nodes: int) -> tuple[np.ndarray, n
         if 0 < k < nodes - 1:
             points.append(p)
             at.append(k)
-    points.append(np.asarray(task.goal.position, dtype=float))
+    points.append(task.end_position)
     at.append(nodes - 1)
     return np.array(points), np.array(at)
 
@@ -140,7 +144,7 @@ def waypoint_guess(task: Task, vehicle: VehicleParams, nodes: int, t_f: float) -
 
 def straight_line_guess(task: Task, vehicle: VehicleParams, nodes: int, t_f: float) -> NodeGuess:
     """Rest-to-rest along the straight segment from the start to the goal position."""
-    return polyline_guess(task, vehicle, nodes, t_f, [task.start.position, task.goal.position])
+    return polyline_guess(task, vehicle, nodes, t_f, [task.start.position, task.end_position])
 
 
 def polyline_guess(
@@ -164,3 +168,11 @@ def polyline_guess(
     for k in range(1, DERIVATIVE_ORDER + 1):
         x_L[k] = sigma[k][:, None] * direction[idx]
     return _finish(t_f, x_L, vehicle)
+
+
+def slack_guess(base: NodeGuess, slack: np.ndarray, vehicle: VehicleParams) -> NodeGuess:
+    """``base`` with T = 0 and l = l0/2 on the nodes where the boolean mask ``slack`` (N,) is set."""
+    T, l = base.T.copy(), base.l.copy()
+    T[slack] = 0.0
+    l[slack] = 0.5 * vehicle.l0
+    return NodeGuess(t_f=base.t_f, x_L=base.x_L, T=T, l=l, q=base.q)

@@ -1,19 +1,25 @@
 """Problem data of the direct-collocation planner for a quadrotor with a cable-suspended payload (dissertation ch. 5).
 
 Plain dataclasses, no CasADi: the vehicle (Table 5.1 plus the bounds (5.13)–(5.15) that the table does not give),
-the cost weights of (5.12), the task (start and goal states, waypoints (5.24), obstacles (5.18)) and the solver
-settings. The NLP that uses them is :mod:`groundstation.planning.collocation`.
+the cost weights of (5.12) with the per-node R0 of the mode-guided window task, the task (start and goal states or
+a throw (5.25), waypoints (5.24), node guides of the state-guided window task, obstacles (5.18)) and the solver
+settings (§5.4). The NLP that uses them is :mod:`groundstation.planning.collocation`.
 
 Frames and units: world ENU, z up, gravity −g e₃ (g = 9.81 m/s²); SI units (m, s, kg, N). The cable direction q
 points from the quadrotor to the payload (hanging: q = −e₃), so x_Q = x_L − l q (5.7).
 
 Bounds that Table 5.1 leaves open. (5.13)–(5.14) say the derivative bounds and T_max are "pre-computed from the
 input bounds" without giving numbers; the defaults below are placeholders of the right size for the Table 5.1
-vehicle, to be replaced by values derived from its thrust and moment limits:
+vehicle, and every solved plan is checked against the input limits below by flatness
+(:mod:`groundstation.planning.inputs`), which says whether they were tight enough:
 
 - T_max = 2 m_L g (≈ 1.28 N): taut, T = m_L ‖ẍ_L + g e₃‖, so this allows ‖ẍ_L + g e₃‖ ≤ 2 g.
 - |ẋ_L| ≤ 3 m/s, |ẍ_L| ≤ 12 m/s² per axis (above g so that the free fall of a slack cable, ẍ_L = −g e₃, stays
   admissible), and growing bounds on jerk … x_L⁽⁶⁾ that a 2 m hover-to-hover move in ~3 s uses a fraction of.
+- input limits f_max = 2 (m_Q + m_L) g (thrust-to-weight 2) and M_max = 1 N·m per axis (the roll authority of a
+  0.16 m-arm X frame with 5 N motors at hover), and the inertia J of chapter 6's vehicle. They are not NLP
+  constraints: :mod:`groundstation.planning.inputs` evaluates f and M of a solved plan by flatness and reports a plan
+  that exceeds them (missions refuse it).
 - ε_z of the cuboid (5.17). The text calls it "the maximum prismatic length" but the cuboid's top is at ε_z + l(t),
   which would then reach twice the cable length above the payload; it is read here as the height the vehicle
   reaches above its centre (5 cm, a placeholder), so the cuboid spans payload → quadrotor + ε_z.
@@ -47,6 +53,10 @@ class VehicleParams:
     height_margin: float = 0.05  # m, ε_z: the cuboid reaches this far beyond the quadrotor's centre (5.17)
     l_min: float = 0.0  # m, lower bound on the quadrotor–payload distance (5.11f)
     g: float = GRAVITY  # m/s²
+    # input limits a plan is checked against after the solve (groundstation.planning.inputs); not in Table 5.1
+    f_max: float = math.inf  # N, collective thrust
+    M_max: float = math.inf  # N·m, per body axis
+    J: tuple[float, float, float] = (6.968e-3, 6.211e-3, 10.34e-3)  # kg·m², diagonal body inertia
 
     def __post_init__(self) -> None:
         if len(self.derivative_bounds) != DERIVATIVE_ORDER:
@@ -57,14 +67,17 @@ class VehicleParams:
 
 def table_5_1(**overrides: object) -> VehicleParams:
     """The planning vehicle of Table 5.1 (m_Q = 0.825 kg, m_L = 0.065 kg, l0 = 1.097 m, α_max = π/2, 2ε = 0.255 m);
-    T_max and the derivative bounds are this module's placeholders (see the module docstring)."""
+    T_max, the derivative bounds and the input limits are this module's placeholders (see the module docstring)."""
     m_L = 0.065
+    m_Q = 0.825
     values: dict[str, object] = {
-        "m_Q": 0.825,
+        "m_Q": m_Q,
         "m_L": m_L,
         "l0": 1.097,
         "T_max": 2.0 * m_L * GRAVITY,
         "alpha_max": math.pi / 2,
+        "f_max": 2.0 * (m_Q + m_L) * GRAVITY,
+        "M_max": 1.0,
     }
     values.update(overrides)
     return VehicleParams(**values)  # type: ignore[arg-type]
@@ -92,6 +105,18 @@ class CostWeights:
     R1: float = 1.0  # 1/(m·s), slack cost (l0 − l)
     R2: float = 1.0  # 1/(m²·s), smoothness of l between nodes (printed with Δt, kept so)
     K_penetration: float = 1.0e6  # 1/m, weight on the penetration slacks s of (5.20)
+    # R0 per node for the mode-guided window task (§5.4): ((first node, R0), …) pieces in node order, R0 above
+    # before the first; a high R0 in the middle makes the tension expensive there, so the cable goes slack
+    R0_schedule: tuple[tuple[int, float], ...] = ()
+
+    def R0_per_node(self, nodes: int) -> np.ndarray:
+        """R0 at each of the N nodes [1/(N·s)] from ``R0`` and ``R0_schedule``."""
+        r = np.full(nodes, self.R0)
+        for first, value in self.R0_schedule:
+            if not 0 <= first < nodes:
+                raise ValueError(f"R0_schedule node {first} outside the {nodes} nodes")
+            r[first:] = value
+        return r
 
 
 @dataclass(frozen=True)
@@ -150,6 +175,34 @@ class PolytopeObstacle:
         return cls.box(c - 0.5 * side, c + 0.5 * side, name)
 
 
+@dataclass(frozen=True)
+class NodeGuide:
+    """State guidance at one node (§5.4, state-guided window task): the payload inside the box
+    lower ≤ x_L ≤ upper, and the cable swung at least α_min from the vertical, cos α = −q·e₃ ≤ cos α_min."""
+
+    node: int  # negative counts from the end
+    payload_lower: np.ndarray | None = None  # m
+    payload_upper: np.ndarray | None = None  # m
+    swing_min: float | None = None  # rad, α_min
+
+
+@dataclass(frozen=True)
+class Throw:
+    """Payload throwing (5.25): the payload is released at the last node and flies ballistically to ``target``,
+    x_r + v_r t_r − ½ g t_r² e₃ = x_t, with the release state x_r, v_r and the flight time t_r chosen by the
+    optimiser. A throwing task has no goal state."""
+
+    target: np.ndarray  # m, x_t
+    flight_time_bounds: tuple[float, float] = (0.05, 5.0)  # s, bounds on t_r
+
+    def release_guess(self, start: np.ndarray) -> np.ndarray:
+        """Where an initial guess heads for [m]: half way to the target over the ground, at the start's height
+        (the optimiser moves the release point)."""
+        p = np.asarray(start, dtype=float).copy()
+        p[:2] += 0.5 * (np.asarray(self.target, dtype=float)[:2] - p[:2])
+        return p
+
+
 class ObstacleFormulation(Enum):
     SAFETY_MARGIN = "safety_margin"  # (5.19): dual distance ≥ d_min, hard
     MIN_PENETRATION = "min_penetration"  # (5.20): dual distance ≥ d_min − s, s ≥ 0, K s in the cost
@@ -157,16 +210,30 @@ class ObstacleFormulation(Enum):
 
 @dataclass(frozen=True)
 class Task:
-    """What to plan: start and goal, waypoints, obstacles, the payload workspace box."""
+    """What to plan: start and goal (or a throw instead of a goal), waypoints, node guides, obstacles, the payload
+    workspace box."""
 
     start: BoundaryState
-    goal: BoundaryState
+    goal: BoundaryState | None
     waypoints: tuple[Waypoint, ...] = ()
+    guides: tuple[NodeGuide, ...] = ()
+    throw: Throw | None = None
     obstacles: tuple[PolytopeObstacle, ...] = ()
     d_min: float = D_MIN_TABLE_5_1  # m, safety margin (5.19)
     obstacle_formulation: ObstacleFormulation = ObstacleFormulation.SAFETY_MARGIN
     payload_lower: np.ndarray | None = None  # m, optional workspace box on x_L
     payload_upper: np.ndarray | None = None  # m
+
+    def __post_init__(self) -> None:
+        if (self.goal is None) == (self.throw is None):
+            raise ValueError("a task has a goal state or a throw, exactly one")
+
+    @property
+    def end_position(self) -> np.ndarray:
+        """The goal's payload position, or for a throw the release point a guess heads for [m]."""
+        if self.goal is not None:
+            return np.asarray(self.goal.position, dtype=float)
+        return self.throw.release_guess(self.start.position)
 
 
 @dataclass(frozen=True)

@@ -5,12 +5,17 @@ A problem file::
     name: VO                               # what the plan is called
     vehicle: {m_Q: 0.75, m_L: 0.11, l0: 0.8}   # overrides of Table 5.1 (alpha_max_deg, T_max, derivative_bounds, …)
     start: [-1.5, 0.0, 1.0]                # payload at rest (m, world ENU)
-    goal: [1.5, 0.0, 1.0]
+    goal: [1.5, 0.0, 1.0]                  # payload at rest; or instead a throw (5.25):
+    # throw: {target: [5, 0, 1], flight_time_bounds: [0.05, 5]}
     nodes: 50                              # N
     obstacles:                             # convex polytopes (5.18): a box {center, size} | {lower, upper}, or {A, b}
       - {name: wall, box: {center: [0, 0, 1], size: [0.2, 2.0, 2.0]}}
     waypoints:                             # (5.24) at a node, on the payload or the quadrotor
       - {position: [0, 1, 1.5], node: 25, tolerance: 0.05, target: payload}
+    guides:                                # state guidance at a node (§5.4 SW): payload box, least swing angle
+      - {node: 15, payload: {lower: [-0.5, -1, 1.5], upper: [0.5, 1, 2.5]}, swing_min_deg: 45}
+    cost: {S_f: 1.0e5, R0: 1, R0_schedule: [{from_node: 12, R0: 100}, {from_node: 18, R0: 1}]}   # (5.12)
+    solver: {max_iter: 3000, obstacle_checks_per_interval: 1}
     d_min: 0.05                            # m, (5.19)
     formulation: safety_margin             # | min_penetration (5.20)
     workspace: {lower: [-3, -3, 0.1], upper: [3, 3, 3]}   # bounds on x_L
@@ -18,12 +23,20 @@ A problem file::
     t_f_bounds: [0.5, 20.0]
 
 Checked before solving (each problem with file, line and path): an obstacle overlapping the start or goal
-(the quadrotor–load cuboid hanging at rest, with d_min), a waypoint inside an obstacle, a node index out of range.
+(the quadrotor–load cuboid hanging at rest, with d_min), a waypoint inside an obstacle, a node index out of range,
+neither or both of goal and throw.
+
+Initial guess by default: A* (§5.5) when there are obstacles and nothing else shapes the path (no waypoints, guides
+or R0 schedule: A* plans for the system hanging at rest, which cannot pass a window lower than itself), else the
+straight line or the legs between the waypoints; with an R0 schedule the nodes where R0 is raised start slack
+(:func:`~groundstation.planning.guess.slack_guess`).
 
 A plan file (``format: skyhook-plan``, version 1) holds the solver's status, t_f and the node arrays: ``time`` (N,),
 ``x_L`` (7, N, 3: position and derivatives 1…6), ``T`` (N,), ``l`` (N,), ``q`` (N, 3), ``x_Q`` (N, 3). Between the
 nodes the plan is the collocation's own polynomials (:func:`~groundstation.planning.collocation.interpolate_chain`):
-x_L⁽⁶⁾ linear, each lower order its integral; :class:`PlannedTrajectory` evaluates it for the controllers.
+x_L⁽⁶⁾ linear, each lower order its integral; :class:`PlannedTrajectory` evaluates it for the controllers. A throw's
+plan also holds ``throw``: the target, the release time (= t_f) and the flight time t_r; missions do not fly it (it
+ends with the payload moving, released).
 """
 
 from __future__ import annotations
@@ -43,10 +56,13 @@ from groundstation.planning.collocation import PlanResult, interpolate_chain
 from groundstation.planning.problem import (
     DERIVATIVE_ORDER,
     BoundaryState,
+    CostWeights,
+    NodeGuide,
     ObstacleFormulation,
     PolytopeObstacle,
     SolverSettings,
     Task,
+    Throw,
     VehicleParams,
     Waypoint,
     WaypointTarget,
@@ -54,6 +70,7 @@ from groundstation.planning.problem import (
 )
 
 Vec3 = tuple[float, float, float]
+Positive = Annotated[float, Field(gt=0)]
 PLAN_FORMAT, PLAN_VERSION = "skyhook-plan", 1
 
 
@@ -70,11 +87,17 @@ class VehicleSpec(_Strict):
     derivative_bounds: tuple[float, float, float, float, float, float] | None = None  # m/sⁱ, i = 1…6
     half_width: Annotated[float, Field(gt=0)] | None = None  # m
     height_margin: Annotated[float, Field(ge=0)] | None = None  # m
+    f_max: Annotated[float, Field(gt=0)] | None = None  # N, collective thrust limit (checked after the solve)
+    M_max: Annotated[float, Field(gt=0)] | None = None  # N·m, per-axis moment limit (checked after the solve)
+    J: tuple[Positive, Positive, Positive] | None = None  # kg·m², diagonal inertia
 
     def build(self) -> VehicleParams:
         values = {k: v for k, v in self.model_dump().items() if v is not None and k != "alpha_max_deg"}
+        base = table_5_1()
         if "m_L" in values and "T_max" not in values:
-            values["T_max"] = 2.0 * values["m_L"] * 9.81  # Table 5.1's placeholder rule, for the new mass
+            values["T_max"] = 2.0 * values["m_L"] * base.g  # Table 5.1's placeholder rule, for the new mass
+        if ("m_Q" in values or "m_L" in values) and "f_max" not in values:  # thrust-to-weight 2, for the new masses
+            values["f_max"] = 2.0 * (values.get("m_Q", base.m_Q) + values.get("m_L", base.m_L)) * base.g
         if self.alpha_max_deg is not None:
             values["alpha_max"] = math.radians(self.alpha_max_deg)
         return table_5_1(**values)
@@ -140,15 +163,62 @@ class Workspace(_Strict):
     upper: Vec3
 
 
+class ThrowSpec(_Strict):
+    target: Vec3  # m, x_t of (5.25)
+    flight_time_bounds: tuple[Positive, Positive] = (0.05, 5.0)  # s, bounds on t_r
+
+
+class GuideSpec(_Strict):
+    node: int
+    payload: Workspace | None = None  # m, the payload inside this box at the node
+    swing_min_deg: Annotated[float, Field(gt=0, lt=90)] | None = None  # deg, α ≥ α_min at the node
+
+
+class R0Piece(_Strict):
+    from_node: Annotated[int, Field(ge=0)]
+    R0: Annotated[float, Field(ge=0)]  # 1/(N·s)
+
+
+class CostSpec(_Strict):
+    """Overrides of :class:`~groundstation.planning.problem.CostWeights` (5.12)."""
+
+    S_f: Annotated[float, Field(ge=0)] | None = None  # 1/s
+    Q: tuple[float, float, float] | None = None
+    R0: Annotated[float, Field(ge=0)] | None = None
+    R1: Annotated[float, Field(ge=0)] | None = None
+    R2: Annotated[float, Field(ge=0)] | None = None
+    K_penetration: Annotated[float, Field(ge=0)] | None = None
+    R0_schedule: list[R0Piece] = Field(default_factory=list)
+
+    def build(self) -> CostWeights:
+        values = {k: v for k, v in self.model_dump().items() if v is not None and k != "R0_schedule"}
+        schedule = tuple((p.from_node, p.R0) for p in self.R0_schedule)
+        return CostWeights(**values, R0_schedule=schedule)
+
+
+class SolverSpec(_Strict):
+    """Overrides of :class:`~groundstation.planning.problem.SolverSettings`."""
+
+    max_iter: Annotated[int, Field(ge=1)] | None = None
+    tol: Positive | None = None
+    max_cpu_time: Positive | None = None  # s
+    obstacle_checks_per_interval: Annotated[int, Field(ge=0, le=8)] | None = None
+    complementarity_eps: Positive | None = None  # N·m
+
+
 class Problem(_Strict):
     name: str = Field(min_length=1)
     description: str = ""
     vehicle: VehicleSpec = VehicleSpec()
     start: Vec3
-    goal: Vec3
+    goal: Vec3 | None = None
+    throw: ThrowSpec | None = None
     nodes: Annotated[int, Field(ge=10, le=1000)] = 50
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     waypoints: list[WaypointSpec] = Field(default_factory=list)
+    guides: list[GuideSpec] = Field(default_factory=list)
+    cost: CostSpec = CostSpec()
+    solver: SolverSpec = SolverSpec()
     d_min: Annotated[float, Field(ge=0)] = 0.05
     formulation: Literal["safety_margin", "min_penetration"] = "safety_margin"
     workspace: Workspace | None = None
@@ -162,8 +232,10 @@ class Problem(_Strict):
 class PlanningProblem:
     """A validated problem: what :func:`groundstation.planning.collocation.solve` takes."""
 
-    def __init__(self, spec: Problem, vehicle: VehicleParams, task: Task, settings: SolverSettings):
-        self.spec, self.vehicle, self.task, self.settings = spec, vehicle, task, settings
+    def __init__(
+        self, spec: Problem, vehicle: VehicleParams, task: Task, settings: SolverSettings, weights: CostWeights
+    ):
+        self.spec, self.vehicle, self.task, self.settings, self.weights = spec, vehicle, task, settings, weights
 
     @property
     def name(self) -> str:
@@ -172,18 +244,30 @@ class PlanningProblem:
     def initial_guess(self):
         """The guess function :func:`~groundstation.planning.collocation.solve` takes (None: its default)."""
         choice = self.spec.initial_guess
+        task, weights = self.task, self.weights
         if choice is None:
-            choice = "astar" if self.task.obstacles and not self.task.waypoints else "straight"
+            shaped = task.waypoints or task.guides or weights.R0_schedule
+            choice = "astar" if task.obstacles and not shaped else "straight"
         if choice == "straight":
-            return None
-        if choice == "astar":
-            points = astar.astar_path(self.task, self.vehicle)
+            base = guess.default_guess
         else:
-            points = [np.array(self.spec.start), *map(np.array, choice), np.array(self.spec.goal)]
-        return lambda task, vehicle, nodes, t_f: guess.polyline_guess(task, vehicle, nodes, t_f, points)
+            points = (
+                astar.astar_path(task, self.vehicle) if choice == "astar"
+                else [np.array(self.spec.start), *map(np.array, choice), task.end_position]
+            )  # fmt: skip
+
+            def base(task, vehicle, nodes, t_f):
+                return guess.polyline_guess(task, vehicle, nodes, t_f, points)
+
+        slack = weights.R0_per_node(self.settings.nodes) > weights.R0
+        if not slack.any():
+            return None if choice == "straight" else base
+        return lambda task, vehicle, nodes, t_f: guess.slack_guess(base(task, vehicle, nodes, t_f), slack, vehicle)
 
     def solve(self) -> PlanResult:
-        return collocation.solve(self.task, self.vehicle, settings=self.settings, initial_guess=self.initial_guess())
+        return collocation.solve(
+            self.task, self.vehicle, self.weights, settings=self.settings, initial_guess=self.initial_guess()
+        )
 
 
 def load(path: str | Path) -> PlanningProblem:
@@ -194,9 +278,12 @@ def load(path: str | Path) -> PlanningProblem:
         vehicle = spec.vehicle.build()
     except ValueError as exc:
         raise ConfigError([src.problem(("vehicle",), str(exc))]) from None
+    if (spec.goal is None) == (spec.throw is None):
+        problems.append(src.problem(("goal",), "give a goal (payload at rest) or a throw, exactly one"))
     obstacles = [o.build() for o in spec.obstacles]
+    ends = ("start",) if spec.goal is None else ("start", "goal")
     for i, (o, ob) in enumerate(zip(spec.obstacles, obstacles, strict=True)):
-        for which in ("start", "goal"):
+        for which in ends:
             clearance = max(0.0, float(astar.hanging_clearance(np.array([getattr(spec, which)]), vehicle, [ob])[0]))
             if clearance < spec.d_min:
                 problems.append(src.problem(("obstacles", i), f"obstacle {o.name!r} is {clearance:.3f} m from the "
@@ -207,27 +294,50 @@ def load(path: str | Path) -> PlanningProblem:
         for o, ob in zip(spec.obstacles, obstacles, strict=True):
             if np.all(ob.A @ np.array(w.position) - ob.b < -w.tolerance):
                 problems.append(src.problem(("waypoints", j, "position"), f"inside obstacle {o.name!r}: unreachable"))
+    for j, gd in enumerate(spec.guides):
+        if not -spec.nodes <= gd.node < spec.nodes:
+            problems.append(src.problem(("guides", j, "node"), f"node {gd.node} is outside 0…{spec.nodes - 1}"))
+        if gd.payload is not None and any(u <= lo for lo, u in zip(gd.payload.lower, gd.payload.upper, strict=True)):
+            problems.append(src.problem(("guides", j, "payload"), "upper must exceed lower on every axis"))
+        if gd.payload is None and gd.swing_min_deg is None:
+            problems.append(src.problem(("guides", j), "a guide needs payload and/or swing_min_deg"))
+    previous = -1
+    for j, piece in enumerate(spec.cost.R0_schedule):
+        if not previous < piece.from_node < spec.nodes:
+            expected = f"node {piece.from_node}: expected increasing nodes in 0…{spec.nodes - 1}"
+            problems.append(src.problem(("cost", "R0_schedule", j, "from_node"), expected))
+        previous = piece.from_node
+    if spec.throw is not None:
+        lo_t, hi_t = spec.throw.flight_time_bounds
+        if lo_t >= hi_t:
+            problems.append(src.problem(("throw", "flight_time_bounds"), "the lower bound must be below the upper"))
     if spec.t_f_bounds[0] >= spec.t_f_bounds[1]:
         problems.append(src.problem(("t_f_bounds",), "the lower bound must be below the upper"))
     if problems:
         raise ConfigError(problems)
     ws = spec.workspace
     task = Task(
-        start=BoundaryState.rest(spec.start), goal=BoundaryState.rest(spec.goal),
+        start=BoundaryState.rest(spec.start), goal=None if spec.goal is None else BoundaryState.rest(spec.goal),
+        throw=None if spec.throw is None else Throw(np.array(spec.throw.target), spec.throw.flight_time_bounds),
         waypoints=tuple(Waypoint(np.array(w.position), w.node, w.tolerance, WaypointTarget(w.target))
                         for w in spec.waypoints),
+        guides=tuple(NodeGuide(g.node, None if g.payload is None else np.array(g.payload.lower),
+                               None if g.payload is None else np.array(g.payload.upper),
+                               None if g.swing_min_deg is None else math.radians(g.swing_min_deg))
+                     for g in spec.guides),
         obstacles=tuple(obstacles), d_min=spec.d_min, obstacle_formulation=ObstacleFormulation(spec.formulation),
         payload_lower=None if ws is None else np.array(ws.lower),
         payload_upper=None if ws is None else np.array(ws.upper),
     )  # fmt: skip
-    settings = SolverSettings(nodes=spec.nodes, t_f_bounds=spec.t_f_bounds, t_f_fixed=spec.t_f)
-    return PlanningProblem(spec, vehicle, task, settings)
+    solver = {k: v for k, v in spec.solver.model_dump().items() if v is not None}
+    settings = SolverSettings(nodes=spec.nodes, t_f_bounds=spec.t_f_bounds, t_f_fixed=spec.t_f, **solver)
+    return PlanningProblem(spec, vehicle, task, settings, spec.cost.build())
 
 
 # --- plans -------------------------------------------------------------------------------------------------------
 def plan_document(result: PlanResult, problem: PlanningProblem) -> dict:
     v = problem.vehicle
-    return {
+    doc = {
         "format": PLAN_FORMAT, "version": PLAN_VERSION, "problem": problem.name, "status": result.status,
         "vehicle": {"m_Q": v.m_Q, "m_L": v.m_L, "l0": v.l0},
         "success": result.success, "message": result.message, "t_f": result.t_f, "nodes": result.nodes,
@@ -235,8 +345,12 @@ def plan_document(result: PlanResult, problem: PlanningProblem) -> dict:
         "interpolation": "trapezoidal collocation polynomials: x_L^(6) linear per interval, each lower order its "
                          "integral (groundstation.planning.collocation.interpolate_chain)",
         "time": result.time.tolist(), "x_L": result.x_L.tolist(), "T": result.T.tolist(), "l": result.l.tolist(),
-        "q": result.q.tolist(), "x_Q": result.x_Q.tolist(),
+        "q": result.q.tolist(), "x_Q": result.x_Q.tolist(), "inputs": result.inputs,
     }  # fmt: skip
+    if problem.task.throw is not None:
+        doc["throw"] = {"target": problem.task.throw.target.tolist(), "release_time": result.t_f,
+                        "flight_time": result.flight_time}  # fmt: skip
+    return doc
 
 
 def write_plan(result: PlanResult, path: Path, problem: PlanningProblem) -> None:
@@ -253,6 +367,12 @@ class PlannedTrajectory:
             raise ValueError(f"{where}: not a {PLAN_FORMAT} version {PLAN_VERSION} file")
         if not doc.get("success"):
             raise ValueError(f"{where}: the plan's solve did not succeed ({doc.get('status')}); no trajectory to fly")
+        violation = (doc.get("inputs") or {}).get("violation")
+        if violation:
+            raise ValueError(f"{where}: the plan asks more than its vehicle's limits ({violation}); not flown")
+        if doc.get("throw") is not None:
+            raise ValueError(f"{where}: a throwing plan ends with the payload released at speed; missions fly plans "
+                             "that end at rest")  # fmt: skip
         self.vehicle = doc["vehicle"]
         self.time = np.array(doc["time"], dtype=float)
         self.x_L = np.array(doc["x_L"], dtype=float)

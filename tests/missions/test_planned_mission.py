@@ -1,5 +1,6 @@
-"""Chapter 5 end to end: a planning problem solved, written and read back, and the plan flown over a wall in the
-simulated lab by `fleet run`, judged on the world's ground truth (no contact with the wall)."""
+"""Chapter 5 end to end: a planning problem solved, written and read back; a plan tracked over a wall and a cube
+carried along a plan over a crate in the simulated lab by `fleet run`, each judged on the world's ground truth (no
+contact with the obstacle)."""
 
 from __future__ import annotations
 
@@ -64,12 +65,17 @@ def test_a_mission_refuses_a_plan_made_for_another_cable(tmp_path):
         schema.load(m)
 
 
-def test_the_planned_course_over_the_wall_is_flown_without_touching_it(tmp_path):
-    res = subprocess.run([FLEET, "--runs-root", str(tmp_path / "runs"), "run", str(MISSIONS / "planned_wall.yaml")],
+def fly(mission: str, tmp_path: Path) -> tuple[Path, dict]:
+    """`fleet run` a shipped mission that must succeed; its run directory and summary."""
+    res = subprocess.run([FLEET, "--runs-root", str(tmp_path / "runs"), "run", str(MISSIONS / mission)],
                          capture_output=True, text=True, timeout=600)  # fmt: skip
     assert res.returncode == 0, res.stdout + res.stderr
     run_dir = next((tmp_path / "runs").iterdir())
-    summary = json.loads((run_dir / "summary.json").read_text())
+    return run_dir, json.loads((run_dir / "summary.json").read_text())
+
+
+def test_the_planned_course_over_the_wall_is_flown_without_touching_it(tmp_path):
+    run_dir, summary = fly("planned_wall.yaml", tmp_path)
     track = summary["metrics"]["tracks"][0]
     assert track["point"] == "gripper" and track["max_error_m"] < 0.1, track
     clearance = {"quadrotor": np.inf, "gripper": np.inf, "cable": np.inf}
@@ -88,3 +94,29 @@ def test_the_planned_course_over_the_wall_is_flown_without_touching_it(tmp_path)
         clearance["cable"] = min(clearance["cable"], float(geometry.segment_box_distance(a, b, WALL_LOWER, WALL_UPPER)))
     assert crossed, "the vehicle never reached the far side of the wall"
     assert all(c > 0.0 for c in clearance.values()), clearance
+
+
+CRATE_LOWER, CRATE_UPPER = np.array([0.85, -0.4, 0.0]), np.array([1.15, 0.4, 0.4])
+
+
+def test_a_cube_carried_along_a_planned_path_clears_the_crate_and_is_set_down_beyond_it(tmp_path):
+    run_dir, summary = fly("planned_carry.yaml", tmp_path)
+    (carry,) = [c for c in summary["metrics"]["carries"] if c["kind"] == "carry"]
+    assert carry["max_error_m"] < 0.1, carry
+    crate = geometry.OrientedBox.axis_aligned(CRATE_LOWER, CRATE_UPPER)
+    clearance, frames = np.inf, list(read_truth(run_dir / "truth.bin").values())
+    for t in frames:
+        x, R, _, _ = body_pose(t, "cube")
+        clearance = min(clearance, geometry.box_box_distance(geometry.OrientedBox(x, R, np.full(3, 0.05)), crate))
+    assert clearance > 0.05, f"the cube came within {clearance:.3f} m of the crate"
+    x_end, _, _, _ = body_pose(frames[-1], "cube")
+    assert abs(x_end[0]) < 0.15 and abs(x_end[1]) < 0.15 and x_end[2] < 0.06  # on the ground at the plan's goal
+
+
+def test_a_planned_carry_needs_one_carrier(tmp_path):
+    m = tmp_path / "m.yaml"
+    m.write_text((MISSIONS / "planned_carry.yaml").read_text().replace("by: [q1], path", "by: [q1, q1], path"))
+    (tmp_path / "planning").mkdir()
+    (tmp_path / "planning" / "solo_carry.yaml").write_text((MISSIONS / "planning" / "solo_carry.yaml").read_text())
+    with pytest.raises(ConfigError, match=r"planned: a planned path is for one quadrotor .* carry it with one vehicle"):
+        schema.load(m)
