@@ -21,7 +21,7 @@ steps:
   - goto: {vehicle: q1, position: [2.0, 0.0, 1.5]}
   - grasp: {vehicle: q1, target: cube/top}
   - lift: {payload: cube, by: [q1], height: 0.5}
-  - carry: {payload: cube, by: [q1], path: {planned: {problem: planning/solo_carry.yaml}}}
+  - carry: {payload: cube, by: [q1], path: {planned: planning/solo_carry.yaml}}
   - place: {payload: cube, by: [q1]}
   - release: {vehicles: [q1]}
   - land: {}

@@ -81,19 +81,31 @@ class WaypointsPath(_Strict):
 
 
 class PlannedPath(_Strict):
-    """A payload trajectory from the chapter-5 planner: a plan file (``groundstation plan``) or a problem file solved
-    when the mission is loaded; either relative to the mission file. The plan is flown where it was planned
-    (absolute positions), so the point must already be near its start. The plan's payload is the cable end: in
-    ``track`` (point: gripper) the gripper flies it; in ``carry`` (one carrier) the gripper holding the payload flies
-    it and the payload follows at its grasp offset."""
+    """A payload trajectory from the chapter-5 planner: a plan file (``groundstation plan``), or a problem solved when
+    the mission is loaded — a problem file or the problem written inline (the mapping of a problem file); files are
+    relative to the mission file, and ``planned: plan.json`` / ``planned: problem.yaml`` is short for the first two.
+    The plan is flown where it was planned (absolute positions), so the point must already be near its start. The
+    plan's payload is the cable end: in ``track`` (point: gripper) the gripper flies it; in ``carry`` (one carrier)
+    the gripper holding the payload flies it and the payload follows at its grasp offset."""
 
     file: str | None = None
-    problem: str | None = None
+    problem: str | dict | None = None  # a problem file, or the problem inline (checked by planning.problem_file)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data):
+        if isinstance(data, str):
+            if data.endswith(".json"):
+                return {"file": data}
+            if data.endswith((".yaml", ".yml")):
+                return {"problem": data}
+            raise ValueError("a planned path is a plan file (.json), a problem file (.yaml) or {problem: {…}}")
+        return data
 
     @model_validator(mode="after")
     def _one_source(self):
         if (self.file is None) == (self.problem is None):
-            raise ValueError("a planned path is {file: plan.json} or {problem: problem.yaml}")
+            raise ValueError("a planned path is {file: plan.json}, {problem: problem.yaml} or {problem: {…inline…}}")
         return self
 
 
@@ -278,7 +290,7 @@ class Mission:
         self.lab = lab
         self.fleet_path = fleet_path  # the fleet file, or None when inline
         self.source = source
-        self.plans = plans if plans is not None else {}  # PlannedPath → PlannedTrajectory, loaded by the checks
+        self.plans = plans if plans is not None else {}  # id(PlannedPath) → PlannedTrajectory, loaded by the checks
 
     @property
     def name(self) -> str:
@@ -475,14 +487,17 @@ def _check(m: Mission) -> list[ConfigProblem]:
             out.append(src.problem((*where, "point"), "a planned path is a payload trajectory: point must be gripper"))
             return
         try:
-            traj = load_plan(spec, Path(src.file).parent)
-        except (ValueError, ConfigError) as exc:
+            traj = load_plan(spec, Path(src.file).parent, src, (*at, "problem"))
+        except ConfigError as exc:  # an inline problem's own problems, already located in the mission
+            out.extend(exc.problems if isinstance(spec.problem, dict) else [src.problem(at, str(exc))])
+            return
+        except ValueError as exc:
             out.append(src.problem(at, str(exc)))
             return
         if v is not None and abs(traj.vehicle["l0"] - v.cable.length) > 0.05:
             out.append(src.problem(at, f"the plan is for a {traj.vehicle['l0']:.2f} m cable; {v.name}'s is "
                                        f"{v.cable.length:.2f} m"))  # fmt: skip
-        m.plans[spec] = traj
+        m.plans[id(spec)] = traj
 
     for index, kind, s in m.steps:
         i = int(index) - 1
@@ -504,18 +519,21 @@ def _check(m: Mission) -> list[ConfigProblem]:
     return out
 
 
-def load_plan(spec: PlannedPath, base: Path):
+def load_plan(spec: PlannedPath, base: Path, src: config_source.ConfigSource, at: tuple):
     """The trajectory of a planned path: the plan file read, or the problem solved now (an unsuccessful solve is a
-    ValueError with IPOPT's status)."""
+    ValueError with IPOPT's status). An inline problem's problems are located at ``at`` in ``src``."""
     from groundstation.planning import problem_file
 
     if spec.file is not None:
         return problem_file.PlannedTrajectory.read(base / spec.file)
-    problem = problem_file.load(base / spec.problem)
+    if isinstance(spec.problem, dict):
+        problem, name = problem_file.build(src, spec.problem, at), "the inline problem"
+    else:
+        problem, name = problem_file.load(base / spec.problem), spec.problem
     result = problem.solve()
     if not result.success:
-        raise ValueError(f"planning {spec.problem} found no trajectory: IPOPT {result.status} ({result.message})")
-    return problem_file.PlannedTrajectory(problem_file.plan_document(result, problem), spec.problem)
+        raise ValueError(f"planning {name} found no trajectory: IPOPT {result.status} ({result.message})")
+    return problem_file.PlannedTrajectory(problem_file.plan_document(result, problem), name)
 
 
 def _path_words(path: Path_) -> str:

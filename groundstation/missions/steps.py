@@ -121,9 +121,9 @@ def path_trajectory(path: schema.Path_, start: np.ndarray, plans: dict | None = 
     planned: the caller checks ``start`` is there)."""
     spec = path.spec
     if path.kind == "planned":
-        if plans is None or spec not in plans:
+        if plans is None or id(spec) not in plans:
             raise StepFailedError("the planned path was not loaded with the mission")
-        traj = plans[spec]
+        traj = plans[id(spec)]
         return traj, traj.duration
     if path.kind == "spline":
         end = np.array(spec.to, float) if spec.to is not None else start + np.array(spec.by, float)

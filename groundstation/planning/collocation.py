@@ -331,16 +331,16 @@ def _constrain_task(opti: ca.Opti, X: list, l, q, task: Task, scales: list[float
     return t_r
 
 
-def ballistic_miss(task_throw: Throw, x_r: np.ndarray, v_r: np.ndarray, g: float) -> tuple[float, float]:
+def ballistic_miss(throw: Throw, x_r: np.ndarray, v_r: np.ndarray, g: float) -> tuple[float, float]:
     """(flight time [s], miss distance [m]) of a payload released at x_r with v_r, solved independently of the
     NLP: t_r is the descending root of the vertical equation of (5.25), the miss the horizontal distance to the
     target then (inf when the release never comes down to the target's height)."""
-    dz = x_r[2] - task_throw.target[2]
+    dz = x_r[2] - throw.target[2]
     disc = v_r[2] ** 2 + 2.0 * g * dz
     if disc < 0.0:
         return math.nan, math.inf
     t_r = (v_r[2] + math.sqrt(disc)) / g
-    miss = float(np.linalg.norm(x_r[:2] + v_r[:2] * t_r - task_throw.target[:2]))
+    miss = float(np.linalg.norm(x_r[:2] + v_r[:2] * t_r - throw.target[:2]))
     return t_r, miss
 
 

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from groundstation import config_source
 from groundstation.config_source import ConfigError
@@ -271,48 +271,62 @@ class PlanningProblem:
 
 
 def load(path: str | Path) -> PlanningProblem:
+    """A problem file, checked (every problem with file, line and path) and ready to solve."""
     src = config_source.load(path)
-    spec = src.validate(Problem)
+    return build(src, src.data)
+
+
+def build(src: config_source.ConfigSource, data, prefix: tuple = ()) -> PlanningProblem:
+    """The problem ``data`` found at ``prefix`` in ``src`` (a problem file, or a problem written inline in a mission),
+    checked; every problem is located in ``src``."""
+    try:
+        spec = Problem.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(src.problems_from(exc, tuple(prefix))) from None
     problems = []
+
+    def located(path: tuple, message: str):
+        return src.problem((*prefix, *path), message)
+
     try:
         vehicle = spec.vehicle.build()
     except ValueError as exc:
-        raise ConfigError([src.problem(("vehicle",), str(exc))]) from None
+        raise ConfigError([located(("vehicle",), str(exc))]) from None
     if (spec.goal is None) == (spec.throw is None):
-        problems.append(src.problem(("goal",), "give a goal (payload at rest) or a throw, exactly one"))
+        problems.append(located(("goal",), "give a goal (payload at rest) or a throw, exactly one"))
     obstacles = [o.build() for o in spec.obstacles]
     ends = ("start",) if spec.goal is None else ("start", "goal")
     for i, (o, ob) in enumerate(zip(spec.obstacles, obstacles, strict=True)):
         for which in ends:
             clearance = max(0.0, float(astar.hanging_clearance(np.array([getattr(spec, which)]), vehicle, [ob])[0]))
             if clearance < spec.d_min:
-                problems.append(src.problem(("obstacles", i), f"obstacle {o.name!r} is {clearance:.3f} m from the "
+                problems.append(located(("obstacles", i), f"obstacle {o.name!r} is {clearance:.3f} m from the "
                                             f"vehicle hanging at the {which} (d_min {spec.d_min:g} m)"))  # fmt: skip
     for j, w in enumerate(spec.waypoints):
         if not -spec.nodes <= w.node < spec.nodes:
-            problems.append(src.problem(("waypoints", j, "node"), f"node {w.node} is outside 0…{spec.nodes - 1}"))
+            problems.append(located(("waypoints", j, "node"), f"node {w.node} is outside 0…{spec.nodes - 1}"))
         for o, ob in zip(spec.obstacles, obstacles, strict=True):
             if np.all(ob.A @ np.array(w.position) - ob.b < -w.tolerance):
-                problems.append(src.problem(("waypoints", j, "position"), f"inside obstacle {o.name!r}: unreachable"))
+                problems.append(located(("waypoints", j, "position"), f"inside obstacle {o.name!r}: unreachable"))
     for j, gd in enumerate(spec.guides):
         if not -spec.nodes <= gd.node < spec.nodes:
-            problems.append(src.problem(("guides", j, "node"), f"node {gd.node} is outside 0…{spec.nodes - 1}"))
+            problems.append(located(("guides", j, "node"), f"node {gd.node} is outside 0…{spec.nodes - 1}"))
         if gd.payload is not None and any(u <= lo for lo, u in zip(gd.payload.lower, gd.payload.upper, strict=True)):
-            problems.append(src.problem(("guides", j, "payload"), "upper must exceed lower on every axis"))
+            problems.append(located(("guides", j, "payload"), "upper must exceed lower on every axis"))
         if gd.payload is None and gd.swing_min_deg is None:
-            problems.append(src.problem(("guides", j), "a guide needs payload and/or swing_min_deg"))
+            problems.append(located(("guides", j), "a guide needs payload and/or swing_min_deg"))
     previous = -1
     for j, piece in enumerate(spec.cost.R0_schedule):
         if not previous < piece.from_node < spec.nodes:
             expected = f"node {piece.from_node}: expected increasing nodes in 0…{spec.nodes - 1}"
-            problems.append(src.problem(("cost", "R0_schedule", j, "from_node"), expected))
+            problems.append(located(("cost", "R0_schedule", j, "from_node"), expected))
         previous = piece.from_node
     if spec.throw is not None:
         lo_t, hi_t = spec.throw.flight_time_bounds
         if lo_t >= hi_t:
-            problems.append(src.problem(("throw", "flight_time_bounds"), "the lower bound must be below the upper"))
+            problems.append(located(("throw", "flight_time_bounds"), "the lower bound must be below the upper"))
     if spec.t_f_bounds[0] >= spec.t_f_bounds[1]:
-        problems.append(src.problem(("t_f_bounds",), "the lower bound must be below the upper"))
+        problems.append(located(("t_f_bounds",), "the lower bound must be below the upper"))
     if problems:
         raise ConfigError(problems)
     ws = spec.workspace

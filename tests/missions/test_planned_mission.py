@@ -120,3 +120,21 @@ def test_a_planned_carry_needs_one_carrier(tmp_path):
     (tmp_path / "planning" / "solo_carry.yaml").write_text((MISSIONS / "planning" / "solo_carry.yaml").read_text())
     with pytest.raises(ConfigError, match=r"planned: a planned path is for one quadrotor .* carry it with one vehicle"):
         schema.load(m)
+
+
+def test_a_problem_written_inline_is_solved_with_the_mission_and_its_problems_are_located_in_it(tmp_path):
+    problem = (MISSIONS / "planning" / "solo_wall.yaml").read_text().splitlines()
+    inline = "\n".join(" " * 10 + line for line in problem if line and not line.startswith("#"))
+    head = (MISSIONS / "planned_wall.yaml").read_text().split("steps:")[0]
+    steps = ("steps:\n  - takeoff: {height: 1.5}\n  - goto: {vehicle: q1, point: gripper, position: [-1.5, 0.0, 0.7]}\n"
+             "  - track:\n      vehicle: q1\n      point: gripper\n      path:\n        planned:\n"
+             "          problem:\n" + inline.replace(" " * 10, " " * 12) + "\n  - land: {}\n")  # fmt: skip
+    m = tmp_path / "inline.yaml"
+    m.write_text(head + steps)
+    (plan,) = schema.load(m).plans.values()
+    assert plan.duration > 1.0 and np.allclose(plan.start, [-1.5, 0.0, 0.7])
+    m.write_text(head + steps.replace("start: [-1.5, 0.0, 0.7]", "start: [0.0, 0.0, 0.7]"))  # inside the wall
+    wall_line = next(i for i, line in enumerate(m.read_text().splitlines(), 1) if "name: wall, box" in line)
+    with pytest.raises(ConfigError, match=rf"inline.yaml:{wall_line}:\d+: steps\[2\]\.track\.path\.planned\.problem"
+                                          r"\.obstacles\[0\]: obstacle 'wall' is 0\.000 m"):  # fmt: skip
+        schema.load(m)

@@ -23,7 +23,7 @@ from tests.planning.test_obstacles import BETWEEN_POINTS_TOL
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "missions" / "planning"
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
-# the state-guided swing through the window asks > 150 N·m as the thrust drops to ≈ 0.3 N (docs/planning.md)
+# the state-guided swing through the window asks ≈ 16 N·m as the thrust drops to ≈ 1.3 N (docs/planning.md)
 OVER_INPUT_LIMITS = {"SW"}
 
 
