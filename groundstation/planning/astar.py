@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from groundstation.planning.guess import end_position
 from groundstation.planning.problem import PolytopeObstacle, Task, VehicleParams
 
 
@@ -52,7 +53,7 @@ def astar_path(
     """Payload waypoints from the start to the goal through free voxels (start and goal included), or a
     ValueError when none connects them within the grid (the start/goal bounding box grown by ``margin``, clipped to
     the task's workspace)."""
-    start, goal = task.start.position, task.end_position
+    start, goal = task.start.position, end_position(task)
     need = task.d_min if clearance is None else clearance
     lo = np.minimum(start, goal) - margin
     hi = np.maximum(start, goal) + margin

@@ -88,7 +88,13 @@ import numpy as np
 
 from groundstation.planning import guess as guesses
 from groundstation.planning import inputs
-from groundstation.planning.obstacles import DualInit, dual_distance, dual_residual, heuristic_dual_init
+from groundstation.planning.obstacles import (
+    DualInit,
+    dual_distance,
+    dual_residual,
+    dual_terms,
+    heuristic_dual_init,
+)
 from groundstation.planning.problem import (
     DERIVATIVE_ORDER,
     TABLE_5_1,
@@ -325,9 +331,6 @@ def _constrain_task(opti: ca.Opti, X: list, l, q, task: Task, scales: list[float
     opti.subject_to(opti.bounded(lo, t_r, hi))
     landing = X[0][:, N - 1] + X[1][:, N - 1] * t_r - _col(0.5 * g * E3) * t_r**2
     opti.subject_to(landing == _col(task.throw.target))
-    # a guess: the fall from the guess's release height, plus some flight
-    drop = max(float(task.end_position[2] - task.throw.target[2]), 0.0)
-    opti.set_initial(t_r, float(np.clip(math.sqrt(2.0 * drop / g) + 0.5, lo, hi)))
     return t_r
 
 
@@ -381,9 +384,7 @@ def _add_obstacle(
     opti: ca.Opti, x_L, l, q, obs, vehicle: VehicleParams, d_min: float, formulation: ObstacleFormulation
 ):
     """The dual constraints of :mod:`groundstation.planning.obstacles` at M points (x_L (3, M), l (1, M),
-    q (3, M)); returns the new variables λ (m, M), μ (6, M) and s (1, M) or None.
-
-    R_QL = 2ddᵀ/dᵀd − I is symmetric, so R_QLᵀ w = 2d (dᵀw)/(dᵀd) − w with d = q − e₃, w = Aᵀλ."""
+    q (3, M)); returns the new variables λ (m, M), μ (6, M) and s (1, M) or None."""
     penetration = formulation is ObstacleFormulation.MIN_PENETRATION
     M = x_L.shape[1]
     m = obs.A.shape[0]
@@ -391,17 +392,13 @@ def _add_obstacle(
     mu = opti.variable(6, M)
     opti.subject_to(ca.vec(lam) >= 0)
     opti.subject_to(ca.vec(mu) >= 0)
-    d = q - ca.repmat(_col(E3), 1, M)
+    dual_obj, residual = dual_terms(x_L, l, q, lam, mu, obs, vehicle)
+    opti.subject_to(residual == 0)  # Gᵀμ + R_QLᵀAᵀλ = 0
     w = ca.DM(obs.A.T) @ lam
-    Rw = 2.0 * d * ca.repmat(ca.sum1(d * w) / ca.sum1(d * d), 3, 1) - w
-    opti.subject_to(mu[:3, :] - mu[3:, :] + Rw == 0)  # Gᵀμ + R_QLᵀAᵀλ = 0
     if penetration:
         opti.subject_to(ca.sum1(w * w) == 1)  # signed distance: ‖Aᵀλ‖₂ = 1, else (5.20) is vacuous
     else:
         opti.subject_to(ca.sum1(w * w) <= 1)  # ‖Aᵀλ‖₂ ≤ 1
-    e = vehicle.half_width
-    g_l = ca.vertcat(e * ca.DM.ones(2, M), vehicle.height_margin + l, e * ca.DM.ones(2, M), ca.DM.zeros(1, M))
-    dual_obj = -ca.sum1(g_l * mu) + ca.sum1((ca.DM(obs.A) @ x_L - ca.repmat(_col(obs.b), 1, M)) * lam)
     if not penetration:
         opti.subject_to(dual_obj >= d_min)
         return lam, mu, None
@@ -458,7 +455,7 @@ def _initial_duals(
     return out
 
 
-def _set_initial(nlp: _Nlp, g0: guesses.NodeGuess, duals: list[DualInit]) -> None:
+def _set_initial(nlp: _Nlp, g0: guesses.NodeGuess, duals: list[DualInit], task: Task, g: float) -> None:
     opti = nlp.opti
     for i, Xi in enumerate(nlp.X):
         opti.set_initial(Xi, g0.x_L[i].T)
@@ -467,6 +464,8 @@ def _set_initial(nlp: _Nlp, g0: guesses.NodeGuess, duals: list[DualInit]) -> Non
     opti.set_initial(nlp.q, g0.q.T)
     if isinstance(nlp.t_f, ca.MX):
         opti.set_initial(nlp.t_f, g0.t_f)
+    if nlp.t_r is not None:
+        opti.set_initial(nlp.t_r, guesses.throw_flight_time(task, g0.x_L[0, -1], g))
     for (lam, mu, s), init in zip(nlp.duals, duals, strict=True):
         opti.set_initial(lam, init.lam)
         opti.set_initial(mu, init.mu)
@@ -633,7 +632,7 @@ def solve(
     signature = _signature(task, settings)
     reuse = prev is not None and prev.signature == signature and prev.nodes == N
     duals = list(prev.duals) if reuse and prev.duals else _initial_duals(task, g0, vehicle, settings)
-    _set_initial(nlp, g0, duals)
+    _set_initial(nlp, g0, duals, task, vehicle.g)
 
     ipopt = {
         "print_level": settings.print_level,

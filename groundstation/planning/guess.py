@@ -89,6 +89,24 @@ def _finish(t_f: float, x_L: np.ndarray, vehicle: VehicleParams) -> NodeGuess:
     return NodeGuess(t_f=t_f, x_L=x_L, T=T, l=np.full(x_L.shape[1], vehicle.l0), q=q)
 
 
+def end_position(task: Task) -> np.ndarray:
+    """Where a guess ends [m]: the goal's payload position, or for a throw half way to the target over the ground at
+    the start's height (the optimiser moves the release point)."""
+    if task.goal is not None:
+        return np.asarray(task.goal.position, dtype=float)
+    p = np.asarray(task.start.position, dtype=float).copy()
+    p[:2] += 0.5 * (np.asarray(task.throw.target, dtype=float)[:2] - p[:2])
+    return p
+
+
+def throw_flight_time(task: Task, release: np.ndarray, g: float) -> float:
+    """A guess of a throw's flight time t_r [s]: the fall from the guess's release point to the target's height,
+    plus half a second of flight, within the bounds."""
+    lo, hi = task.throw.flight_time_bounds
+    drop = max(float(release[2] - task.throw.target[2]), 0.0)
+    return float(np.clip(np.sqrt(2.0 * drop / g) + 0.5, lo, hi))
+
+
 def _legs(task: Task, vehicle: VehicleParams, nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Payload points start, waypoints (by node), goal, and their node indices."""
     points, at = [np.asarray(task.start.position, dtype=float)], [0]
@@ -100,7 +118,7 @@ def _legs(task: Task, vehicle: VehicleParams, nodes: int) -> tuple[np.ndarray, n
         if 0 < k < nodes - 1:
             points.append(p)
             at.append(k)
-    points.append(task.end_position)
+    points.append(end_position(task))
     at.append(nodes - 1)
     return np.array(points), np.array(at)
 
@@ -144,7 +162,7 @@ def waypoint_guess(task: Task, vehicle: VehicleParams, nodes: int, t_f: float) -
 
 def straight_line_guess(task: Task, vehicle: VehicleParams, nodes: int, t_f: float) -> NodeGuess:
     """Rest-to-rest along the straight segment from the start to the goal position."""
-    return polyline_guess(task, vehicle, nodes, t_f, [task.start.position, task.end_position])
+    return polyline_guess(task, vehicle, nodes, t_f, [task.start.position, end_position(task)])
 
 
 def polyline_guess(

@@ -47,8 +47,9 @@ The constraints, per node and obstacle 𝕆 = {y : A y ≤ b} (5.18), with λ �
     λᵀ A Aᵀ λ ≤ 1 for (5.19),  λᵀ A Aᵀ λ = 1 for (5.20)   (the norm squared: smooth where Aᵀλ = 0, unlike ‖·‖).
 
 For any such (λ, μ), dist(𝔼_QL, 𝕆) ≥ −g(l)ᵀμ + (A x_L − b)ᵀλ (weak duality; with the norm = 1 the same bounds the
-signed distance), so (5.19) at a node guarantees the margin d_min at that node; between nodes nothing is imposed
-(the tests check a fine resampling of the trajectory). Units: λ, μ are dimensionless when A's rows are unit
+signed distance), so (5.19) at a point guarantees the margin d_min there; the planner imposes it at the nodes and at
+check points inside every interval (:mod:`groundstation.planning.collocation`), and between those nothing is
+imposed (the tests check a fine resampling of the trajectory). Units: λ, μ are dimensionless when A's rows are unit
 normals (as :meth:`PolytopeObstacle.box` makes them); the dual objective is in m.
 """
 
@@ -96,6 +97,21 @@ def dual_residual(q, lam, mu, obstacle: PolytopeObstacle):
     if _is_casadi(q) or _is_casadi(lam) or _is_casadi(mu):
         return ca.DM(G_CUBOID.T) @ mu + cuboid_rotation(q).T @ (ca.DM(obstacle.A.T) @ lam)
     return G_CUBOID.T @ mu + cuboid_rotation(q).T @ (obstacle.A.T @ lam)
+
+
+def dual_terms(x_L, l, q, lam, mu, obstacle: PolytopeObstacle, vehicle: VehicleParams):
+    """:func:`dual_distance` and :func:`dual_residual` at M points at once, for the NLP: CasADi columns x_L (3, M),
+    l (1, M), q (3, M), λ (m, M), μ (6, M) → the dual objective (1, M) [m] and Gᵀμ + R_QLᵀAᵀλ (3, M). R_QL is
+    symmetric, so R_QLᵀw = 2 d (dᵀw)/(dᵀd) − w with d = q − e₃, w = Aᵀλ: no 3 × 3 matrix per point."""
+    M = x_L.shape[1]
+    d = q - ca.repmat(ca.DM(E3), 1, M)
+    w = ca.DM(obstacle.A.T) @ lam
+    Rw = 2.0 * d * ca.repmat(ca.sum1(d * w) / ca.sum1(d * d), 3, 1) - w
+    residual = ca.DM(G_CUBOID.T) @ mu + Rw
+    e = vehicle.half_width
+    g_l = ca.vertcat(e * ca.DM.ones(2, M), vehicle.height_margin + l, e * ca.DM.ones(2, M), ca.DM.zeros(1, M))
+    objective = -ca.sum1(g_l * mu) + ca.sum1((ca.DM(obstacle.A) @ x_L - ca.repmat(ca.DM(obstacle.b), 1, M)) * lam)
+    return objective, residual
 
 
 @dataclass(frozen=True)

@@ -67,19 +67,13 @@ class VehicleParams:
 
 def table_5_1(**overrides: object) -> VehicleParams:
     """The planning vehicle of Table 5.1 (m_Q = 0.825 kg, m_L = 0.065 kg, l0 = 1.097 m, α_max = π/2, 2ε = 0.255 m);
-    T_max, the derivative bounds and the input limits are this module's placeholders (see the module docstring)."""
-    m_L = 0.065
-    m_Q = 0.825
-    values: dict[str, object] = {
-        "m_Q": m_Q,
-        "m_L": m_L,
-        "l0": 1.097,
-        "T_max": 2.0 * m_L * GRAVITY,
-        "alpha_max": math.pi / 2,
-        "f_max": 2.0 * (m_Q + m_L) * GRAVITY,
-        "M_max": 1.0,
-    }
+    T_max, the derivative bounds and the input limits are this module's placeholders (see the module docstring);
+    T_max and f_max follow the masses when those are overridden."""
+    values: dict[str, object] = {"m_Q": 0.825, "m_L": 0.065, "l0": 1.097, "alpha_max": math.pi / 2, "M_max": 1.0}
     values.update(overrides)
+    # the placeholder rules, for the masses in use
+    values.setdefault("T_max", 2.0 * values["m_L"] * GRAVITY)
+    values.setdefault("f_max", 2.0 * (values["m_Q"] + values["m_L"]) * GRAVITY)
     return VehicleParams(**values)  # type: ignore[arg-type]
 
 
@@ -195,13 +189,6 @@ class Throw:
     target: np.ndarray  # m, x_t
     flight_time_bounds: tuple[float, float] = (0.05, 5.0)  # s, bounds on t_r
 
-    def release_guess(self, start: np.ndarray) -> np.ndarray:
-        """Where an initial guess heads for [m]: half way to the target over the ground, at the start's height
-        (the optimiser moves the release point)."""
-        p = np.asarray(start, dtype=float).copy()
-        p[:2] += 0.5 * (np.asarray(self.target, dtype=float)[:2] - p[:2])
-        return p
-
 
 class ObstacleFormulation(Enum):
     SAFETY_MARGIN = "safety_margin"  # (5.19): dual distance ≥ d_min, hard
@@ -227,13 +214,6 @@ class Task:
     def __post_init__(self) -> None:
         if (self.goal is None) == (self.throw is None):
             raise ValueError("a task has a goal state or a throw, exactly one")
-
-    @property
-    def end_position(self) -> np.ndarray:
-        """The goal's payload position, or for a throw the release point a guess heads for [m]."""
-        if self.goal is not None:
-            return np.asarray(self.goal.position, dtype=float)
-        return self.throw.release_guess(self.start.position)
 
 
 @dataclass(frozen=True)

@@ -93,11 +93,6 @@ class VehicleSpec(_Strict):
 
     def build(self) -> VehicleParams:
         values = {k: v for k, v in self.model_dump().items() if v is not None and k != "alpha_max_deg"}
-        base = table_5_1()
-        if "m_L" in values and "T_max" not in values:
-            values["T_max"] = 2.0 * values["m_L"] * base.g  # Table 5.1's placeholder rule, for the new mass
-        if ("m_Q" in values or "m_L" in values) and "f_max" not in values:  # thrust-to-weight 2, for the new masses
-            values["f_max"] = 2.0 * (values.get("m_Q", base.m_Q) + values.get("m_L", base.m_L)) * base.g
         if self.alpha_max_deg is not None:
             values["alpha_max"] = math.radians(self.alpha_max_deg)
         return table_5_1(**values)
@@ -253,7 +248,7 @@ class PlanningProblem:
         else:
             points = (
                 astar.astar_path(task, self.vehicle) if choice == "astar"
-                else [np.array(self.spec.start), *map(np.array, choice), task.end_position]
+                else [np.array(self.spec.start), *map(np.array, choice), guess.end_position(task)]
             )  # fmt: skip
 
             def base(task, vehicle, nodes, t_f):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -18,6 +19,7 @@ from groundstation.planning import (
 )
 from groundstation.planning.collocation import obstacle_fractions
 from groundstation.planning.geometry import OrientedBox, box_box_distance, segment_box_distance
+from groundstation.planning.obstacles import dual_distance, dual_residual, dual_terms
 from tests.planning.conftest import OBSTACLE_LOWER, OBSTACLE_TASK, OBSTACLE_UPPER
 
 V = TABLE_5_1
@@ -121,3 +123,19 @@ def test_waypoint_inside_the_obstacle_is_reported_infeasible():
     plan = solve(dataclasses.replace(OBSTACLE_TASK, waypoints=(inside,)), settings=SolverSettings(nodes=20))
     assert not plan.success
     assert plan.status == "Infeasible_Problem_Detected"
+
+
+def test_the_nlps_batched_dual_terms_equal_the_checked_per_point_ones():
+    # the NLP builds (5.19) for all points at once; test_printed_equations checks the per-point functions
+    rng = np.random.default_rng(3)
+    M = 7
+    x = rng.uniform(-2.0, 2.0, (3, M))
+    l = rng.uniform(0.2, V.l0, (1, M))
+    q = rng.normal(size=(3, M)) + np.array([[0.0], [0.0], [-2.0]])
+    q /= np.linalg.norm(q, axis=0)
+    obs = OBSTACLE_TASK.obstacles[0]
+    lam, mu = rng.uniform(0.0, 1.0, (obs.A.shape[0], M)), rng.uniform(0.0, 1.0, (6, M))
+    objective, residual = (np.asarray(ca.evalf(t)) for t in dual_terms(*map(ca.DM, (x, l, q, lam, mu)), obs, V))
+    for k in range(M):
+        assert objective[0, k] == pytest.approx(dual_distance(x[:, k], l[0, k], lam[:, k], mu[:, k], obs, V))
+        np.testing.assert_allclose(residual[:, k], dual_residual(q[:, k], lam[:, k], mu[:, k], obs), atol=1e-12)
