@@ -1,10 +1,11 @@
-"""The world's side of the PX4-style HIL link to each firmware (DESIGN.md §2, §7; vehicle_fw.hil_link).
+"""The world's side of the PX4-style HIL link to each firmware (interfaces.hil; DESIGN.md §2, §7).
 
 The world binds UDP 4560+i for vehicle i and learns the firmware's address from its HEARTBEAT. Each step it sends
 HIL_SENSOR (time_usec = simulated time, gyro and specific force in body FRD) and, when due, the vehicle's own mocap
 pose as ODOMETRY; the firmware answers with HIL_ACTUATOR_CONTROLS carrying the same time_usec (motors in
 controls[0..3], magnet in controls[4]). In lockstep, the first step of each ground-station tick is marked as the
-firmware's MAVLink I/O point (fields_updated bit 30, vehicle_fw.hil_link.SYNC_FLAG).
+firmware's MAVLink I/O point (fields_updated bit 30, interfaces.hil.SYNC_FLAG). Every message goes through the
+direct codec (interfaces.mavlink_codec); pymavlink parses only what it does not know (the HEARTBEAT).
 """
 
 from __future__ import annotations
@@ -17,10 +18,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames
-from vehicle_fw import hil_codec
-from vehicle_fw.hil_link import SYNC_FLAG
-
-SENSOR_FIELDS = 0x1FFF  # accel, gyro, mag, pressures, altitude, temperature
+from interfaces import mavlink_codec as codec
+from interfaces.hil import COMPONENT_WORLD, SENSOR_FIELDS, SYNC_FLAG
 
 
 class VehicleLink:
@@ -31,8 +30,7 @@ class VehicleLink:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind(address)
         self.sock.setblocking(False)
-        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=200)
-        self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=200)
+        self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_WORLD)
         self.parser.robust_parsing = True
         self.firmware: tuple[str, int] | None = None
         self.commands = np.zeros(4)
@@ -47,37 +45,29 @@ class VehicleLink:
     def fileno(self) -> int:
         return self.sock.fileno()
 
-    def send_sensor(self, time_us: int, gyro_flu: np.ndarray, accel_flu: np.ndarray, sync: bool) -> None:
+    def send_sensor(self, time_us: int, gyro_flu, accel_flu, sync: bool) -> None:
+        """HIL_SENSOR with the IMU sample (body FLU, converted here to FRD: (x, y, z) ↦ (x, −y, −z))."""
         if self.firmware is None:
             return
-        g, a = frames.flu_to_frd(gyro_flu), frames.flu_to_frd(accel_flu)
+        gx, gy, gz = gyro_flu
+        ax, ay, az = accel_flu
         fields = SENSOR_FIELDS | (SYNC_FLAG if sync else 0)
-        msg = self.mav.hil_sensor_encode(time_us, *a, *g, 0.0, 0.0, 0.0, 1013.25, 0.0, 0.0, 20.0, fields, 0)
-        self._send(msg.pack(self.mav))
+        self._send(
+            codec.encode_hil_sensor(self._next_seq(), self.sysid, COMPONENT_WORLD, time_us, (ax, -ay, -az),
+                                    (gx, -gy, -gz), fields)
+        )  # fmt: skip
 
     def send_odometry(self, stamp_us: int, position_enu: np.ndarray, quat_enu: np.ndarray) -> None:
         """The vehicle's own mocap pose, as a mocap-to-drone bridge would forward it (no velocity)."""
         if self.firmware is None:
             return
-        nan = float("nan")
-        msg = self.mav.odometry_encode(
-            stamp_us,
-            mavlink.MAV_FRAME_LOCAL_NED,
-            mavlink.MAV_FRAME_BODY_FRD,
-            *frames.enu_to_ned(position_enu),
-            frames.quat_enu_to_ned(quat_enu),
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            [nan] * 21,
-            [nan] * 21,
-            0,
-            mavlink.MAV_ESTIMATOR_TYPE_VISION,
-        )
-        self._send(msg.pack(self.mav))
+        p = frames.enu_to_ned(position_enu).tolist()
+        q = frames.quat_enu_to_ned(quat_enu).tolist()
+        self._send(codec.encode_odometry(self._next_seq(), self.sysid, COMPONENT_WORLD, stamp_us, p, q))
+
+    def _next_seq(self) -> int:
+        self._seq = (self._seq + 1) & 0xFF
+        return self._seq
 
     def _send(self, buf: bytes) -> None:
         try:
@@ -95,7 +85,7 @@ class VehicleLink:
                 return fresh
             except OSError:
                 return fresh
-            reply = hil_codec.decode_hil_actuator_controls(data)
+            reply = codec.decode_hil_actuator_controls(data)
             if reply is not None:
                 fresh = self._take_reply(reply, addr) or fresh
                 continue

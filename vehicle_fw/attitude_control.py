@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from vehicle_fw import so3_kernels as k
+from dynamics import kernels as k
+from vehicle_fw.state import new_config, new_state
 
 
 @dataclass(frozen=True)
@@ -150,35 +151,79 @@ def l1_step(R, Omega, R_d, Omega_d, dOmega_d, J, J_inv, gains, R_hat, Omega_hat,
     return M
 
 
+@njit(cache=True)
+def reset(st, R, Omega):
+    """Put the reference model on the true state and clear the uncertainty estimate (state record ``s``)."""
+    s = st[0]
+    s.R_hat[:, :] = R
+    s.Omega_hat[:] = Omega
+    s.theta_hat[:] = 0.0
+    s.theta_filtered[:] = 0.0
+    s.l1_synced = True
+
+
+@njit(cache=True)
+def moment(st, cfg, R, Omega, R_d, Omega_d, dOmega_d, h):
+    """Body moment M [N·m] for one step of length h [s]: geometric control, with L1 when ``s.l1_enabled``.
+
+    While L1 is off the reference model is not advanced; switching it on starts it from the true state (zero
+    prediction error)."""
+    s, c = st[0], cfg[0]
+    if not s.l1_enabled:
+        s.l1_synced = False
+        return geometric_moment(R, Omega, R_d, Omega_d, dOmega_d, c.J, c.gains)
+    if not s.l1_synced:
+        reset(st, R, Omega)
+    return l1_step(
+        R, Omega, R_d, Omega_d, dOmega_d, c.J, c.J_inv, c.gains, s.R_hat, s.Omega_hat, s.theta_hat,
+        s.theta_filtered, h,
+    )  # fmt: skip
+
+
+def configure(cfg, inertia: np.ndarray, gains: L1Gains) -> None:
+    """Write J, J⁻¹ and the gains into a firmware configuration record (one element of CONFIG)."""
+    cfg["J"] = inertia
+    cfg["J_inv"] = np.linalg.inv(inertia)
+    cfg["gains"] = gains.as_array()
+
+
 class AttitudeController:
     """Geometric attitude control with switchable geometric L1 (parameter ``L1_EN``).
 
-    While L1 is off (or the vehicle is disarmed) the reference model is held at the true state and θ̂ at zero, so
-    switching L1 on at run time starts from zero prediction error.
+    A view on a firmware state record (:mod:`vehicle_fw.state`, the reference model R̂, Ω̂ and θ̂, C(s)θ̂) and its
+    configuration; on its own (tests) it owns records of its own.
     """
 
-    def __init__(self, inertia: np.ndarray, gains: L1Gains | None = None, l1_enabled: bool = True):
+    def __init__(
+        self, inertia: np.ndarray, gains: L1Gains | None = None, l1_enabled: bool = True, state=None, config=None
+    ):  # fmt: skip
+        self._st = new_state() if state is None else state
+        self._cfg = new_config() if config is None else config
+        self._s, self._c = self._st[0], self._cfg[0]
         self.J = np.ascontiguousarray(np.asarray(inertia, dtype=float))
-        self.J_inv = np.ascontiguousarray(np.linalg.inv(self.J))
+        self.J_inv = np.linalg.inv(self.J)
         self.set_gains(gains or L1Gains())
         self.l1_enabled = l1_enabled
-        self.R_hat = np.eye(3)
-        self.Omega_hat = np.zeros(3)
-        self.theta_hat = np.zeros(3)
-        self.theta_filtered = np.zeros(3)
-        self._synced = False
+        self.R_hat = self._st["R_hat"][0]
+        self.Omega_hat = self._st["Omega_hat"][0]
+        self.theta_hat = self._st["theta_hat"][0]
+        self.theta_filtered = self._st["theta_filtered"][0]
 
     def set_gains(self, gains: L1Gains) -> None:
         self.gains = gains
-        self._gains = gains.as_array()
+        configure(self._c, self.J, gains)
+
+    @property
+    def l1_enabled(self) -> bool:
+        return bool(self._s["l1_enabled"])
+
+    @l1_enabled.setter
+    def l1_enabled(self, value: bool) -> None:
+        self._s["l1_enabled"] = value
 
     def reset(self, R: np.ndarray, Omega: np.ndarray) -> None:
         """Put the reference model on the true state and clear the uncertainty estimate."""
-        self.R_hat[:, :] = R
-        self.Omega_hat[:] = Omega
-        self.theta_hat[:] = 0.0
-        self.theta_filtered[:] = 0.0
-        self._synced = True
+        reset(self._st, np.ascontiguousarray(R, dtype=float), np.asarray(Omega, dtype=float))
 
     def moment(
         self,
@@ -190,23 +235,4 @@ class AttitudeController:
         h: float,
     ) -> np.ndarray:
         """Body moment M [N·m] for one step of length h [s]."""
-        if not self.l1_enabled:
-            self._synced = False
-            return geometric_moment(R, Omega, R_d, Omega_d, dOmega_d, self.J, self._gains)
-        if not self._synced:
-            self.reset(R, Omega)
-        return l1_step(
-            R,
-            Omega,
-            R_d,
-            Omega_d,
-            dOmega_d,
-            self.J,
-            self.J_inv,
-            self._gains,
-            self.R_hat,
-            self.Omega_hat,
-            self.theta_hat,
-            self.theta_filtered,
-            h,
-        )
+        return moment(self._st, self._cfg, R, Omega, R_d, Omega_d, dOmega_d, h)

@@ -79,24 +79,62 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def compile_kernels() -> int:
-    """Run every compiled kernel once, which compiles it into numba's on-disk cache or loads it from there."""
+    """Run every compiled kernel once, which compiles it into numba's on-disk cache or loads it from there: the HIL
+    path of every mode (ready, offboard with attitude and with rates only, hold, land, with L1 on and off), mocap
+    fusion, and the kernels the tests call directly."""
     import time
 
     import numpy as np
 
+    from interfaces import mavlink_codec as codec
+    from interfaces.hil import SYNC_FLAG
+    from vehicle_fw import mavlink_kernels as mk
+    from vehicle_fw import step
     from vehicle_fw.commander import NavMode
     from vehicle_fw.firmware import AttitudeSetpoint, Firmware
 
     start = time.monotonic()
     fw = Firmware(ParameterStore())
+    io = np.zeros((3, step.MAX_DATAGRAM), np.uint8)
+    buf, out, scratch = io[step.RECEIVED], io[step.REPLY], io[step.SCRATCH_ROW]
+
+    def put(frame: bytes) -> int:
+        buf[: len(frame)] = np.frombuffer(frame, np.uint8)
+        return len(frame)
+
+    def hil(t_us: int) -> None:
+        for fields in (0x1FFF, 0x1FFF | SYNC_FLAG):
+            n = put(codec.encode_hil_sensor(0, 1, 200, t_us, (0.0, 0.0, -9.81), (0.0, 0.0, 0.0), fields))
+            assert step.hil_frame(fw.state, fw.config, io, n)[0] >= 0
+        step.hil_step(fw.state, fw.config, io)
+
+    # the MAVLink edge's compiled half
+    n = put(codec.encode_odometry(0, 1, 200, 0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)))
+    assert mk.odometry_frame(fw.state, fw.config, buf, n, scratch, 0.0) == 0
+    n = put(codec.encode_set_attitude_target(0, 246, 190, 0, 1, 1, 7, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0))
+    assert mk.attitude_target_frame(fw.state, buf, n, scratch, 1, 0.0) == 0
+    assert mk.attitude_target(fw.state, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7, 0.0, 0.0, 0.0, 0.0) == 0
+    assert mk.mocap(fw.state, fw.config, 0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True, 0.0) == 0
+    for frame in (mk.attitude_quaternion_frame, mk.attitude_frame, mk.local_position_frame):
+        frame(fw.state, out, scratch, 0, 1, 0)
+
     fw.on_mocap(0.0, np.zeros(3), np.eye(3))
-    fw.step(0.0, np.zeros(3), np.array([0.0, 0.0, 9.81]))
+    hil(0)
     fw.on_mocap(0.0, np.zeros(3), np.eye(3))  # the second fix goes through the attitude correction (logm)
     fw.commander.armed, fw.commander.mode = True, NavMode.OFFBOARD
     fw.on_setpoint(AttitudeSetpoint(np.eye(3), np.zeros(3), 0.5))
-    fw.step(0.00125, np.zeros(3), np.array([0.0, 0.0, 9.81]))
+    hil(1250)
+    fw.on_setpoint(AttitudeSetpoint(None, np.array([0.0, 0.0, 0.1]), None))
+    hil(2500)
     fw.controller.l1_enabled = False
-    fw.step(0.0025, np.zeros(3), np.array([0.0, 0.0, 9.81]))
+    hil(3750)
+    fw.command_mode(4, 3)  # hold
+    hil(5000)
+    fw.command_land()
+    hil(6250)
+    fw.step(0.0075, np.zeros(3), np.array([0.0, 0.0, 9.81]))
+    fw.commander.update(0.0075, True, False)
+    fw.controller.moment(np.eye(3), np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), 1.0 / 800.0)
     print(f"vehicle-fw: kernels ready in {time.monotonic() - start:.1f} s")
     return 0
 

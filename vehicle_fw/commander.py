@@ -22,8 +22,21 @@ PX4 custom_mode encoding (DESIGN.md §5): custom_mode = main_mode << 16 | sub_mo
 from __future__ import annotations
 
 import enum
-from collections import deque
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+from vehicle_fw.state import (
+    EV_DISARMED_LANDED,
+    EV_DISARMED_NO_TAKEOFF,
+    EV_FAILSAFE,
+    FAILSAFE_TEXT,
+    Failsafe,
+    NavMode,
+    new_config,
+    new_state,
+)
 
 PX4_MAIN_AUTO = 4
 PX4_MAIN_OFFBOARD = 6
@@ -31,12 +44,9 @@ PX4_SUB_AUTO_READY = 1
 PX4_SUB_AUTO_LOITER = 3
 PX4_SUB_AUTO_LAND = 6
 
-
-class NavMode(enum.Enum):
-    READY = "ready"
-    OFFBOARD = "offboard"
-    HOLD = "hold"
-    LAND = "land"
+# Plain integers for the compiled code (numba freezes module globals as constants).
+_READY, _OFFBOARD, _HOLD, _LAND = int(NavMode.READY), int(NavMode.OFFBOARD), int(NavMode.HOLD), int(NavMode.LAND)
+_OFFBOARD_LOST, _GCS_LOST, _MOCAP_LOST = int(Failsafe.OFFBOARD_LOST), int(Failsafe.GCS_LOST), int(Failsafe.MOCAP_LOST)
 
 
 class Result(enum.IntEnum):
@@ -80,34 +90,117 @@ class CommanderConfig:
     max_arm_tilt_deg: float = 30.0  # deg, COM_ARM_TILT
 
 
-@dataclass
+# --- the periodic checks, compiled: they run inside every 800 Hz step ---------------------------------------------
+@njit(cache=True)
+def enter_failsafe(st, reason):
+    s = st[0]
+    s.failsafe = reason
+    s.mode = _LAND
+    return EV_FAILSAFE
+
+
+@njit(cache=True)
+def disarm(st):
+    s = st[0]
+    s.armed = False
+    s.armed_at = math.nan
+    if s.mode == _LAND:
+        s.mode = _READY
+
+
+@njit(cache=True)
+def update(st, cfg, t, estimator_healthy, in_air):
+    """Apply the timeouts at firmware time t [s]; returns the events (vehicle_fw.state.EV_*) they caused."""
+    s, c = st[0], cfg[0]
+    if not s.armed:
+        return 0
+    if in_air:
+        s.took_off = True
+    if s.mode == _OFFBOARD:
+        if math.isnan(s.last_setpoint) or t - s.last_setpoint > c.offboard_loss_timeout:
+            return enter_failsafe(st, _OFFBOARD_LOST)
+        if not math.isnan(s.last_gcs_heartbeat) and t - s.last_gcs_heartbeat > c.gcs_loss_timeout:
+            return enter_failsafe(st, _GCS_LOST)
+        if not estimator_healthy:
+            return enter_failsafe(st, _MOCAP_LOST)
+    elif s.mode == _HOLD:
+        if not estimator_healthy:
+            return enter_failsafe(st, _MOCAP_LOST)
+    elif (
+        s.mode == _READY
+        and not s.took_off
+        and c.disarm_preflight > 0
+        and not math.isnan(s.armed_at)
+        and t - s.armed_at > c.disarm_preflight
+    ):
+        disarm(st)
+        return EV_DISARMED_NO_TAKEOFF
+    return 0
+
+
 class Commander:
-    config: CommanderConfig = field(default_factory=CommanderConfig)
-    armed: bool = False
-    mode: NavMode = NavMode.READY
-    failsafe: str | None = None  # why the vehicle is in FAILSAFE_LAND, if it is
-    armed_at: float | None = None
-    took_off: bool = False
-    last_gcs_heartbeat: float | None = None
-    _setpoint_times: deque = field(default_factory=lambda: deque(maxlen=8))
-    events: list[tuple[int, str]] = field(default_factory=list)  # (MAV_SEVERITY, text) for STATUSTEXT
+    """Arming, modes and failsafes on a firmware state record; requests are handled here, the periodic checks by
+    :func:`update` inside the compiled step. Events for STATUSTEXT collect in :attr:`events`."""
+
+    def __init__(self, config: CommanderConfig | None = None, state=None, cfg=None):
+        self._st = new_state() if state is None else state
+        self._cfg = new_config() if cfg is None else cfg
+        self._s, self._c = self._st[0], self._cfg[0]
+        self.config = config or CommanderConfig()
+        self.events: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for STATUSTEXT
+
+    # --- the record's fields ----------------------------------------------------------------------------------
+    @property
+    def config(self) -> CommanderConfig:
+        return self._config
+
+    @config.setter
+    def config(self, config: CommanderConfig) -> None:
+        self._config = config
+        c = self._c
+        c["offboard_loss_timeout"], c["gcs_loss_timeout"] = config.offboard_loss_timeout, config.gcs_loss_timeout
+        c["disarm_preflight"], c["max_arm_tilt_deg"] = config.disarm_preflight, config.max_arm_tilt_deg
+
+    @property
+    def armed(self) -> bool:
+        return bool(self._s["armed"])
+
+    @armed.setter
+    def armed(self, value: bool) -> None:
+        self._s["armed"] = value
+
+    @property
+    def mode(self) -> NavMode:
+        return NavMode(int(self._s["mode"]))
+
+    @mode.setter
+    def mode(self, mode: NavMode) -> None:
+        self._s["mode"] = int(mode)
+
+    @property
+    def failsafe(self) -> str | None:
+        """Why the vehicle is in FAILSAFE_LAND, if it is."""
+        return FAILSAFE_TEXT.get(Failsafe(int(self._s["failsafe"])))
+
+    @property
+    def took_off(self) -> bool:
+        return bool(self._s["took_off"])
 
     # --- inputs -----------------------------------------------------------------------------------------------
     def setpoint_received(self, t: float) -> None:
-        self._setpoint_times.append(t)
+        self._s["last_setpoint"] = t
 
     def gcs_heartbeat(self, t: float) -> None:
-        self.last_gcs_heartbeat = t
+        self._s["last_gcs_heartbeat"] = t
 
     def clock_restarted(self) -> None:
         """Forget timestamps taken on a previous time base."""
-        self._setpoint_times.clear()
-        self.last_gcs_heartbeat = None
-        if self.armed_at is not None:
-            self.armed_at = None
+        s = self._s
+        s["last_setpoint"] = s["last_gcs_heartbeat"] = s["armed_at"] = math.nan
 
     def offboard_stream_ok(self, t: float) -> bool:
-        return bool(self._setpoint_times) and 0.0 <= t - self._setpoint_times[-1] <= self.config.offboard_loss_timeout
+        last = float(self._s["last_setpoint"])
+        return 0.0 <= t - last <= self.config.offboard_loss_timeout  # False for NaN
 
     def _say(self, severity: int, text: str) -> None:
         self.events.append((severity, text[:50]))
@@ -130,7 +223,8 @@ class Commander:
         if reason:
             self._say(4, f"Arming denied: {reason}")
             return Result.DENIED
-        self.armed, self.armed_at, self.took_off, self.failsafe = True, t, False, None
+        s = self._s
+        s["armed"], s["armed_at"], s["took_off"], s["failsafe"] = True, t, False, Failsafe.NONE
         self._say(6, "Armed")
         return Result.ACCEPTED
 
@@ -146,10 +240,7 @@ class Commander:
     def disarm(self, why: str) -> None:
         if self.armed:
             self._say(6, f"Disarmed {why}")
-        self.armed = False
-        self.armed_at = None
-        if self.mode is NavMode.LAND:
-            self.mode = NavMode.READY
+        disarm(self._st)
 
     def request_mode(self, mode: NavMode | None, t: float, position_ok: bool) -> Result:
         if mode is None:
@@ -168,40 +259,25 @@ class Commander:
             self._say(4, "Hold denied: no position estimate")
             return Result.DENIED
         self.mode = mode
-        self._say(6, f"Mode {mode.value}")
+        self._say(6, f"Mode {mode.name.lower()}")
         return Result.ACCEPTED
 
     # --- periodic checks --------------------------------------------------------------------------------------
     def update(self, t: float, estimator_healthy: bool, in_air: bool) -> None:
-        """Apply the timeouts at firmware time t; called every control step."""
-        if not self.armed:
-            return
-        if in_air:
-            self.took_off = True
-        cfg = self.config
-        if self.mode is NavMode.OFFBOARD:
-            newest = self._setpoint_times[-1] if self._setpoint_times else None
-            if newest is None or t - newest > cfg.offboard_loss_timeout:
-                self.enter_failsafe("offboard setpoints lost")
-            elif self.last_gcs_heartbeat is not None and t - self.last_gcs_heartbeat > cfg.gcs_loss_timeout:
-                self.enter_failsafe("GCS heartbeat lost")
-            elif not estimator_healthy:
-                self.enter_failsafe("mocap lost")
-        elif self.mode is NavMode.HOLD and not estimator_healthy:
-            self.enter_failsafe("mocap lost")
-        elif (
-            self.mode is NavMode.READY
-            and not self.took_off
-            and cfg.disarm_preflight > 0
-            and self.armed_at is not None
-            and t - self.armed_at > cfg.disarm_preflight
-        ):
-            self.disarm("(no takeoff)")
+        """Apply the timeouts at firmware time t (the compiled step calls :func:`update` itself)."""
+        self.report(update(self._st, self._cfg, t, estimator_healthy, in_air))
 
-    def enter_failsafe(self, reason: str) -> None:
-        self.failsafe = reason
-        self.mode = NavMode.LAND
-        self._say(2, f"Failsafe: {reason}, landing")
+    def report(self, events: int) -> None:
+        """Turn the events of a compiled step into STATUSTEXT lines."""
+        if events & EV_FAILSAFE:
+            self._say(2, f"Failsafe: {self.failsafe}, landing")
+        if events & EV_DISARMED_NO_TAKEOFF:
+            self._say(6, "Disarmed (no takeoff)")
+        if events & EV_DISARMED_LANDED:
+            self._say(6, "Disarmed (landed)")
+
+    def enter_failsafe(self, reason: Failsafe) -> None:
+        self.report(enter_failsafe(self._st, int(reason)))
 
     def drain_events(self) -> list[tuple[int, str]]:
         out, self.events = self.events, []

@@ -27,9 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from vehicle_fw import so3_kernels as k
+from dynamics import kernels as k
+from vehicle_fw.state import HISTORY, new_config, new_state
 
-HISTORY = 128  # steps of past estimates kept for delayed mocap fusion (160 ms at 800 Hz)
+
+MAX_HEALTHY_INNOVATION = math.radians(10.0)  # rad, of the last mocap attitude
 
 
 @dataclass(frozen=True)
@@ -73,46 +75,145 @@ def correct_attitude(R, bias, R_then, R_meas, k_att, k_bias, dt):
     return math.sqrt(k.dot(e, e))
 
 
-class Estimator:
-    """The firmware's state estimate and its health, advanced by IMU samples and corrected by mocap."""
+@njit(cache=True)
+def predict(st, cfg, t, h, at_rest_allowed):
+    """One IMU step (``s.gyro``, ``s.acc``) at firmware time t [s], held over h [s]; keeps the history."""
+    s, c = st[0], cfg[0]
+    level = c.k_acc if at_rest_allowed else 0.0
+    s.Omega[:] = propagate(s.R, s.bias, s.position, s.velocity, s.gyro, s.acc, h, level, c.gravity)
+    head = (s.hist_head + 1) % HISTORY
+    s.hist_head = head
+    s.hist_t[head] = t
+    s.hist_R[head] = s.R
+    s.hist_p[head] = s.position
 
-    def __init__(self, gains: EstimatorGains | None = None):
+
+@njit(cache=True)
+def history_index(st, t_meas):
+    """Newest kept estimate taken at or before t_meas (the oldest kept one if t_meas is older still)."""
+    s = st[0]
+    i = s.hist_head
+    for _ in range(HISTORY - 1):
+        if s.hist_t[i] <= t_meas:
+            return i
+        older = (i - 1) % HISTORY
+        if not math.isfinite(s.hist_t[older]):
+            return i
+        i = older
+    return i
+
+
+@njit(cache=True)
+def correct_mocap(st, cfg, t_now, t_meas, position, has_position, R_meas, has_R, velocity, has_velocity):
+    """Fuse a mocap sample measured at t_meas [s], arriving at t_now [s]; any part may be missing (has_* False)."""
+    s, c = st[0], cfg[0]
+    dt = c.mocap_timeout if math.isnan(s.last_mocap_time) else t_now - s.last_mocap_time
+    dt = min(max(dt, 1e-3), 0.1)
+    i = history_index(st, t_meas)
+    if has_R:
+        if not s.has_attitude_fix:
+            s.R[:, :] = R_meas  # first fix: adopt it outright
+            s.has_attitude_fix = True
+            s.attitude_innovation = 0.0
+        else:
+            s.attitude_innovation = correct_attitude(s.R, s.bias, s.hist_R[i], R_meas, c.k_att, c.k_bias, dt)
+    if has_position:
+        if not s.has_position_fix:
+            s.position[:] = position
+            s.velocity[:] = 0.0
+            s.has_position_fix = True
+        else:
+            k_p = min(c.k_pos * dt, 1.0)
+            k_v = c.k_vel * dt
+            for j in range(3):
+                innovation = position[j] - s.hist_p[i, j]
+                s.position[j] += k_p * innovation
+                s.velocity[j] += k_v * innovation
+    if has_velocity and math.isfinite(velocity[0] + velocity[1] + velocity[2]):
+        k = min(c.k_vel_direct * dt, 1.0)
+        for j in range(3):
+            s.velocity[j] += k * (velocity[j] - s.velocity[j])
+    s.last_mocap_time = t_now
+    s.mocap_count += 1
+
+
+@njit(cache=True)
+def mocap_fresh(st, cfg, t_now):
+    s, c = st[0], cfg[0]
+    return not math.isnan(s.last_mocap_time) and t_now - s.last_mocap_time <= c.mocap_timeout
+
+
+@njit(cache=True)
+def healthy(st, cfg, t_now):
+    """Attitude and position are tracked by mocap and the last attitude innovation is small (< 10°)."""
+    s = st[0]
+    return (
+        s.has_attitude_fix
+        and s.has_position_fix
+        and mocap_fresh(st, cfg, t_now)
+        and s.attitude_innovation < MAX_HEALTHY_INNOVATION
+    )
+
+
+def configure(cfg, gains: EstimatorGains) -> None:
+    """Write the estimator's gains into a firmware configuration record (one element of CONFIG)."""
+    cfg["k_att"], cfg["k_bias"], cfg["k_acc"] = gains.k_att, gains.k_bias, gains.k_acc
+    cfg["k_pos"], cfg["k_vel"], cfg["k_vel_direct"] = gains.k_pos, gains.k_vel, gains.k_vel_direct
+    cfg["mocap_timeout"], cfg["gravity"] = gains.mocap_timeout, gains.gravity
+
+
+class Estimator:
+    """The firmware's state estimate and its health, advanced by IMU samples and corrected by mocap.
+
+    A view on a firmware state record (:mod:`vehicle_fw.state`): the firmware's compiled step advances the same
+    memory; on its own (tests) the estimator owns a record of its own.
+    """
+
+    def __init__(self, gains: EstimatorGains | None = None, state: np.ndarray | None = None, config=None):
+        self._st = new_state() if state is None else state
+        self._cfg = new_config() if config is None else config
+        self._s, self._c = self._st[0], self._cfg[0]
+        self.R = self._st["R"][0]
+        self.bias = self._st["bias"][0]
+        self.position = self._st["position"][0]
+        self.velocity = self._st["velocity"][0]
+        self.Omega = self._st["Omega"][0]
         self.gains = gains or EstimatorGains()
-        self.R = np.eye(3)
-        self.bias = np.zeros(3)
-        self.position = np.zeros(3)
-        self.velocity = np.zeros(3)
-        self.Omega = np.zeros(3)
-        self._hist_t = np.full(HISTORY, -np.inf)
-        self._hist_R = np.tile(np.eye(3), (HISTORY, 1, 1))
-        self._hist_p = np.zeros((HISTORY, 3))
-        self._head = 0
-        self.last_mocap_time: float | None = None
-        self.has_attitude_fix = False
-        self.has_position_fix = False
-        self.last_attitude_innovation = math.inf  # rad
-        self.mocap_count = 0
+
+    @property
+    def gains(self) -> EstimatorGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: EstimatorGains) -> None:
+        self._gains = gains
+        configure(self._c, gains)
+
+    @property
+    def has_attitude_fix(self) -> bool:
+        return bool(self._s["has_attitude_fix"])
+
+    @property
+    def has_position_fix(self) -> bool:
+        return bool(self._s["has_position_fix"])
+
+    @property
+    def last_attitude_innovation(self) -> float:
+        return float(self._s["attitude_innovation"])
+
+    @property
+    def mocap_count(self) -> int:
+        return int(self._s["mocap_count"])
+
+    @property
+    def last_mocap_time(self) -> float | None:
+        t = float(self._s["last_mocap_time"])
+        return None if math.isnan(t) else t
 
     def predict(self, t: float, gyro: np.ndarray, acc: np.ndarray, h: float, at_rest_allowed: bool) -> None:
         """One IMU step at firmware time t [s] (gyro rad/s, specific force m/s², body FLU)."""
-        level = self.gains.k_acc if at_rest_allowed else 0.0
-        self.Omega = propagate(self.R, self.bias, self.position, self.velocity, gyro, acc, h, level, self.gains.gravity)
-        self._head = (self._head + 1) % HISTORY
-        self._hist_t[self._head] = t
-        self._hist_R[self._head] = self.R
-        self._hist_p[self._head] = self.position
-
-    def _history_index(self, t_meas: float) -> int:
-        """Newest kept estimate taken at or before t_meas (the oldest kept one if t_meas is older still)."""
-        i = self._head
-        for _ in range(HISTORY - 1):
-            if self._hist_t[i] <= t_meas:
-                return i
-            older = (i - 1) % HISTORY
-            if not np.isfinite(self._hist_t[older]):
-                return i
-            i = older
-        return i
+        self._s["gyro"], self._s["acc"] = gyro, acc
+        predict(self._st, self._cfg, t, h, at_rest_allowed)
 
     def correct_mocap(
         self,
@@ -123,43 +224,23 @@ class Estimator:
         velocity: np.ndarray | None = None,
     ) -> None:
         """Fuse a mocap sample measured at t_meas [s] (arriving at t_now); any part may be missing."""
-        dt = self.gains.mocap_timeout if self.last_mocap_time is None else t_now - self.last_mocap_time
-        dt = min(max(dt, 1e-3), 0.1)
-        i = self._history_index(t_meas)
-        if R_meas is not None:
-            if not self.has_attitude_fix:
-                self.R[:, :] = R_meas  # first fix: adopt it outright
-                self.has_attitude_fix = True
-                self.last_attitude_innovation = 0.0
-            else:
-                self.last_attitude_innovation = correct_attitude(
-                    self.R, self.bias, self._hist_R[i], R_meas, self.gains.k_att, self.gains.k_bias, dt
-                )
-        if position is not None:
-            if not self.has_position_fix:
-                self.position[:] = position
-                self.velocity[:] = 0.0
-                self.has_position_fix = True
-            else:
-                innovation = position - self._hist_p[i]
-                self.position += min(self.gains.k_pos * dt, 1.0) * innovation
-                self.velocity += (self.gains.k_vel * dt) * innovation
-        if velocity is not None and np.all(np.isfinite(velocity)):
-            self.velocity += min(self.gains.k_vel_direct * dt, 1.0) * (velocity - self.velocity)
-        self.last_mocap_time = t_now
-        self.mocap_count += 1
+        correct_mocap(
+            self._st, self._cfg, t_now, t_meas,
+            _ZERO3 if position is None else np.asarray(position, dtype=float), position is not None,
+            _EYE3 if R_meas is None else np.ascontiguousarray(R_meas, dtype=float), R_meas is not None,
+            _ZERO3 if velocity is None else np.asarray(velocity, dtype=float), velocity is not None,
+        )  # fmt: skip
 
     def mocap_fresh(self, t_now: float) -> bool:
-        return self.last_mocap_time is not None and t_now - self.last_mocap_time <= self.gains.mocap_timeout
+        return mocap_fresh(self._st, self._cfg, t_now)
 
     def healthy(self, t_now: float) -> bool:
         """Attitude and position are tracked by mocap and the last attitude innovation is small (< 10°)."""
-        return (
-            self.has_attitude_fix
-            and self.has_position_fix
-            and self.mocap_fresh(t_now)
-            and self.last_attitude_innovation < math.radians(10.0)
-        )
+        return healthy(self._st, self._cfg, t_now)
 
     def reset_attitude(self, R: np.ndarray) -> None:
         self.R[:, :] = R
+
+
+_ZERO3 = np.zeros(3)
+_EYE3 = np.eye(3)

@@ -1,70 +1,67 @@
-"""The firmware's world side: a PX4-style HIL link over UDP (DESIGN.md §2, §7; reference/mavlink-facts.md).
+"""The firmware's world side: a PX4-style HIL link over UDP (interfaces.hil; DESIGN.md §2, §7).
 
-The world listens on UDP 4560+i. The firmware announces itself with a HEARTBEAT (once a second until the world
-answers); each HIL_SENSOR it receives (time_usec, gyro rad/s and specific force m/s² in body FRD) runs exactly one
-control step and is answered by one HIL_ACTUATOR_CONTROLS with the same time_usec: controls[0..3] the motor
-commands in 0..1, controls[4] the electromagnet (0/1), mode = CUSTOM_MODE_ENABLED (+128 armed) and flags bit 0 in
-lockstep. The world may also forward the vehicle's own mocap pose on this link as ODOMETRY.
-
-Synchronised MAVLink I/O (lockstep only): see SYNC_FLAG below and docs/interfaces.md.
+The link keeps the buffers the compiled step (:mod:`vehicle_fw.step`) reads the HIL_SENSOR from and writes the
+HIL_ACTUATOR_CONTROLS into, the world's address (learned from each HIL_SENSOR), the HEARTBEAT announcement, and
+the parsing of every other message the world sends (ODOMETRY, through the direct codec or pymavlink).
 """
 
 from __future__ import annotations
 
-import math
 import socket
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from vehicle_fw import hil_codec
-
-LOCKSTEP_FLAG = 1
-# HIL_SENSOR.fields_updated bit 30 (unassigned in HIL_SENSOR_UPDATED_FLAGS): "this step is a MAVLink I/O point".
-# A lockstep world sets it once per ground-station tick; a firmware that has seen it handles MAVLink input and sends
-# MAVLink output only on such steps, which makes what crosses the ground-station link reproducible.
-SYNC_FLAG = 1 << 30
+from vehicle_fw.step import MAX_DATAGRAM, RECEIVED, REPLY, SCRATCH_ROW
 
 
 class HilLink:
     def __init__(self, sock: socket.socket, world_address: tuple[str, int], sysid: int, lockstep: bool):
         self.sock = sock
         self.world_address = world_address
+        self.sysid = sysid
         self.lockstep = lockstep
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self.parser.robust_parsing = True
         self.connected = False
-        self.errors = 0
-        self._seq = 0
+        self.errors = 0  # malformed datagrams and HIL_SENSORs with non-finite values
+        self.io = np.zeros((3, MAX_DATAGRAM), np.uint8)  # vehicle_fw.step's rows: received, reply, scratch
+        self._received = memoryview(self.io[RECEIVED])
+        self._reply = memoryview(self.io[REPLY])
+        self.inview, self.scratch = self.io[RECEIVED], self.io[SCRATCH_ROW]
 
     def announce(self) -> None:
         """The HEARTBEAT PX4 sends when it connects to a simulator."""
         hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0)
         self._send(hb.pack(self.mav))
 
-    def sensor(self, data: bytes, address: tuple[str, int]) -> tuple[int, np.ndarray, np.ndarray, bool] | None:
-        """The fast path: (time_usec, gyro FLU, specific force FLU, sync point) if ``data`` is a HIL_SENSOR, else
-        None (then :meth:`parse` handles it). A HIL_SENSOR with non-finite values is counted and dropped."""
-        decoded = hil_codec.decode_hil_sensor(data)
-        if decoded is None:
+    def receive(self) -> tuple[int, tuple[str, int]] | None:
+        """The next datagram into the received row of :attr:`io`: (length, sender), or None when none is waiting."""
+        try:
+            return self.sock.recvfrom_into(self._received)
+        except (BlockingIOError, InterruptedError, OSError):
             return None
-        time_usec, (ax, ay, az), (gx, gy, gz), fields = decoded
+
+    def sensor_from(self, address: tuple[str, int]) -> None:
+        """A HIL_SENSOR came from ``address``: that is where the world is."""
         self.world_address = address
         self.connected = True
-        if not all(map(math.isfinite, (ax, ay, az, gx, gy, gz))):
-            self.errors += 1
-            return None
-        # FRD → FLU: (x, y, z) ↦ (x, −y, −z), as dynamics.frames.frd_to_flu.
-        return time_usec, np.array((gx, -gy, -gz)), np.array((ax, -ay, -az)), bool(fields & SYNC_FLAG)
 
-    def parse(self, data: bytes, address: tuple[str, int]) -> list:
-        """Every other message on the link (HEARTBEAT, ODOMETRY), through pymavlink."""
+    def reply(self, length: int) -> None:
+        """Send the HIL_ACTUATOR_CONTROLS the compiled step wrote into the reply row of :attr:`io`."""
         try:
-            messages = self.parser.parse_buffer(data) or []
+            self.sock.sendto(self._reply[:length], self.world_address)
+        except OSError:
+            pass
+
+    def parse(self, length: int) -> list:
+        """Every other message on the link, through pymavlink; garbage is counted, never raised."""
+        try:
+            messages = self.parser.parse_buffer(bytes(self._received[:length])) or []
         except Exception:
             self.errors += 1
-            self.parser = mavlink.MAVLink(None, srcSystem=self.mav.srcSystem, srcComponent=1)
+            self.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
             self.parser.robust_parsing = True
             return []
         out = []
@@ -74,15 +71,6 @@ class HilLink:
                 continue
             out.append(msg)
         return out
-
-    def send_actuators(self, time_usec: int, motors: np.ndarray, magnet: bool, armed: bool) -> None:
-        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        controls = (*motors.tolist(), 1.0 if magnet else 0.0)
-        buf = hil_codec.encode_hil_actuator_controls(
-            self._seq, self.mav.srcSystem, 1, time_usec, controls, mode, LOCKSTEP_FLAG if self.lockstep else 0
-        )
-        self._seq += 1
-        self._send(buf)
 
     def _send(self, buf: bytes) -> None:
         try:

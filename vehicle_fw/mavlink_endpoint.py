@@ -27,14 +27,16 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames, so3
+from interfaces import mavlink_codec as codec
+from vehicle_fw import mavlink_kernels as mk
 from vehicle_fw.commander import Result, px4_custom_mode
-from vehicle_fw.firmware import AttitudeSetpoint, Firmware
+from vehicle_fw.firmware import Firmware
 from vehicle_fw.params import INT32, ParameterStore
+from vehicle_fw.step import MAX_DATAGRAM, SCRATCH
 
 log = logging.getLogger("vehicle_fw.mavlink")
 
 COMPONENT_ID = 1
-THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET (missing from pymavlink's common.xml)
 ATTITUDE_TARGET_BASE_LEN = 39  # bytes of SET_ATTITUDE_TARGET before its thrust_body extension
 MAX_PEERS = 16
 PEER_EXPIRY = 10.0  # s without a packet before a non-default peer stops receiving telemetry
@@ -101,6 +103,7 @@ class MavlinkEndpoint:
         sysid: int,
         default_peers: list[tuple[str, int]],
         clock: Callable[[], float],
+        load: Callable[[], int] = lambda: 0,
     ):
         self.fw = firmware
         self.params = params
@@ -112,14 +115,39 @@ class MavlinkEndpoint:
         self.errors_comm = 0  # malformed or unparseable packets
         self.ignored = 0  # well-formed packets for another system or of no interest
         self.rx_messages = 0
-        self.load_permille = 0  # set by the process loop from its step statistics
+        self.load = load  # permille of the step period the control step takes (SYS_STATUS load)
+        self.inbuf = bytearray(MAX_DATAGRAM)  # the process receives into this; :meth:`handle` reads it
+        self._inview = np.frombuffer(self.inbuf, np.uint8)
+        self._out = np.zeros(MAX_DATAGRAM, np.uint8)
+        self._outview = memoryview(self._out)
+        self._scratch = np.zeros(SCRATCH, np.uint8)
+        self._build = self._builders()
         self._last_service = -math.inf
         self._next_event = -math.inf  # earliest time any peer has something due
         self._params_pending = False
 
     # --- receive ------------------------------------------------------------------------------------------------
+    def handle(self, n: int, address: tuple[str, int]) -> None:
+        """Act on the datagram of ``n`` bytes the process received into :attr:`inbuf`; never raises. A lone
+        SET_ATTITUDE_TARGET (200 Hz from a ground station) goes straight to the compiled setpoint path; everything
+        else through pymavlink (:meth:`handle_datagram`)."""
+        fw = self.fw
+        code = mk.attitude_target_frame(fw.state, self._inview, n, self._scratch, self.sysid, fw.t or 0.0)
+        if code == mk.NOT_THIS:
+            self.handle_datagram(bytes(self.inbuf[:n]), address)
+            return
+        self._peer(address)
+        self.rx_messages += 1
+        self._setpoint_result(code)
+
+    def _setpoint_result(self, code: int) -> None:
+        if code == mk.NOT_FOR_US:
+            self.ignored += 1
+        elif code:
+            self.fw.reject_setpoint(mk.REJECTION_TEXT[code])
+
     def handle_datagram(self, data: bytes, address: tuple[str, int]) -> None:
-        """Parse and act on one UDP datagram; never raises."""
+        """Parse and act on one UDP datagram through pymavlink; never raises."""
         try:
             peer = self._peer(address)
             if peer.parser is None:
@@ -182,11 +210,17 @@ class MavlinkEndpoint:
         if not self._for_us(msg.target_system, msg.target_component):
             self.ignored += 1
             return
-        sp, problem = decode_attitude_target(msg)
-        if problem:
-            self.fw.reject_setpoint(problem)
-            return
-        self.fw.on_setpoint(sp)
+        tb = (0.0, 0.0, 0.0)
+        if msg.type_mask & codec.THRUST_BODY_SET:
+            tb = _thrust_body_extension(msg)
+            if tb is None:  # a MAVLink 1 frame cannot carry the extension
+                self.fw.reject_setpoint(mk.REJECTION_TEXT[mk.REJECT_THRUST_BODY])
+                return
+        code = mk.attitude_target(
+            self.fw.state, *map(float, msg.q), msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
+            msg.thrust, msg.type_mask, *tb, self.fw.t or 0.0,
+        )  # fmt: skip
+        self._setpoint_result(code)
 
     def _on_command_long(self, msg, peer: Peer) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
@@ -272,7 +306,7 @@ class MavlinkEndpoint:
                 return Result.TEMPORARILY_REJECTED
             self._send(msg, peer.address)
             return Result.ACCEPTED
-        build = self._builders().get(msg_id)
+        build = self._build.get(msg_id)
         if build is None:
             return Result.UNSUPPORTED
         msg = build()
@@ -284,12 +318,21 @@ class MavlinkEndpoint:
         self.on_world_mocap(msg)
 
     def on_world_mocap(self, msg) -> None:
-        """The vehicle's own pose forwarded by the world on the HIL link (ODOMETRY)."""
-        decoded = decode_mocap(msg, self.clock())
-        if decoded is None:
+        """A mocap message parsed by pymavlink (ODOMETRY, VISION_POSITION_ESTIMATE, ATT_POS_MOCAP): from a ground
+        station, or the world's ODOMETRY when the direct path did not take it."""
+        if mocap_message(self.fw, msg, self.clock()):
             self.errors_comm += 1
-            return
-        self.fw.on_mocap(*decoded)
+
+    def on_world_odometry(self, view: np.ndarray, n: int, scratch: np.ndarray) -> bool:
+        """The world's ODOMETRY frame view[:n] (the vehicle's own mocap pose on the HIL link) through the compiled
+        path; False if the datagram is not such a frame."""
+        fw = self.fw
+        code = mk.odometry_frame(fw.state, fw.config, view, n, scratch, self.clock())
+        if code == mk.NOT_THIS:
+            return False
+        if code:
+            self.errors_comm += 1
+        return True
 
     def _on_param_request_list(self, msg, peer: Peer) -> None:
         if not self._for_us(msg.target_system, msg.target_component):
@@ -365,18 +408,29 @@ class MavlinkEndpoint:
 
     # --- send -----------------------------------------------------------------------------------------------------
     def _send(self, msg, address: tuple[str, int]) -> None:
+        """Send a pymavlink message, or a frame the compiled half built."""
         try:
-            self.sock.sendto(msg.pack(self.mav), address)
+            self.sock.sendto(msg if isinstance(msg, bytes | memoryview) else msg.pack(self.mav), address)
         except OSError:
             pass
 
+    def _next_seq(self) -> int:
+        """The sequence number for a frame the direct codec builds (shared with pymavlink's counter)."""
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        return seq
+
     def _broadcast(self, msg) -> None:
-        buf = msg.pack(self.mav)
+        buf = msg if isinstance(msg, bytes | memoryview) else msg.pack(self.mav)
         for addr in self.peers:
             try:
                 self.sock.sendto(buf, addr)
             except OSError:
                 pass
+
+    def due(self, now: float) -> bool:
+        """Whether :meth:`service` has anything to send at ``now`` (cheap: called after every real-time step)."""
+        return now >= self._next_event or self._params_pending or bool(self.fw.commander.events)
 
     def service(self, now: float) -> None:
         """Send what is due at firmware time ``now``: heartbeats, streams, queued parameters, STATUSTEXT."""
@@ -393,29 +447,30 @@ class MavlinkEndpoint:
         if now < self._next_event and not self._params_pending:
             return  # nothing due: the common case at 800 Hz
         self._expire(now)
-        builders = None
         next_event = math.inf
         for peer in list(self.peers.values()):
+            batch = _Batch(self, peer.address)
             if now >= peer.next_heartbeat:
-                self._send(self._heartbeat(), peer.address)
+                batch.add(self._heartbeat())
                 peer.next_heartbeat = _next_due(peer.next_heartbeat, now, HEARTBEAT_PERIOD)
             for msg_id, interval in peer.intervals.items():
                 due = peer.next_due.get(msg_id, -math.inf)
                 if now < due:
                     continue
-                builders = builders or self._builders()
-                build = builders.get(msg_id)
+                build = self._build.get(msg_id)
                 msg = build() if build else None
                 if msg is not None:
-                    self._send(msg, peer.address)
+                    batch.add(msg)
                 peer.next_due[msg_id] = _next_due(due, now, interval)
             for _ in range(min(PARAMS_PER_SERVICE, len(peer.param_queue))):
-                self._send(self._param_value(peer.param_queue.popleft()), peer.address)
+                batch.add(self._param_value(peer.param_queue.popleft()))
+            batch.send()
             next_event = min(next_event, peer.next_heartbeat, *peer.next_due.values())
         self._next_event = next_event
         self._params_pending = any(p.param_queue for p in self.peers.values())
 
     def _builders(self) -> dict[int, Callable]:
+        """The message each streamed message id is built by."""
         return {
             mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._attitude_quaternion,
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
@@ -443,25 +498,18 @@ class MavlinkEndpoint:
             mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, px4_custom_mode(cmd.mode), status
         )
 
+    def _frame(self, kernel):
+        n = kernel(self.fw.state, self._out, self._scratch, self._next_seq(), self.sysid, self._time_boot_ms())
+        return self._outview[:n] if n else None
+
     def _attitude_quaternion(self):
-        est = self.fw.estimator
-        q = frames.quat_enu_to_ned(so3.to_quat(est.R))
-        w = frames.flu_to_frd(est.Omega)
-        return self.mav.attitude_quaternion_encode(self._time_boot_ms(), *q, *w, [0.0, 0.0, 0.0, 0.0])
+        return self._frame(mk.attitude_quaternion_frame)
 
     def _attitude(self):
-        est = self.fw.estimator
-        roll, pitch, yaw = frames.euler_ned_frd(est.R)
-        w = frames.flu_to_frd(est.Omega)
-        return self.mav.attitude_encode(self._time_boot_ms(), roll, pitch, yaw, *w)
+        return self._frame(mk.attitude_frame)
 
     def _local_position(self):
-        est = self.fw.estimator
-        if not est.has_position_fix:
-            return None
-        p = frames.enu_to_ned(est.position)
-        v = frames.enu_to_ned(est.velocity)
-        return self.mav.local_position_ned_encode(self._time_boot_ms(), *p, *v)
+        return self._frame(mk.local_position_frame)
 
     def _sys_status(self):
         fw = self.fw
@@ -486,7 +534,7 @@ class MavlinkEndpoint:
             SENSORS,
             SENSORS,
             health,
-            min(self.load_permille, 1000),
+            min(self.load(), 1000),
             int(bat.voltage * 1000),
             int(bat.current * 100),
             int(bat.remaining * 100),
@@ -546,6 +594,31 @@ class MavlinkEndpoint:
         return self.mav.param_value_encode(spec.name.encode(), wire, spec.kind, len(self.params), index)
 
 
+class _Batch:
+    """The telemetry due for one peer at one service, packed into as few datagrams as fit (as PX4 packs its
+    streams): a sendto costs ~7–12 µs here whatever its size, and every MAVLink client parses several frames per
+    datagram."""
+
+    LIMIT = 1400  # bytes per datagram, under a wifi link's MTU
+
+    def __init__(self, endpoint: MavlinkEndpoint, address: tuple[str, int]):
+        self.endpoint, self.address = endpoint, address
+        self.parts: list[bytes] = []
+        self.size = 0
+
+    def add(self, msg) -> None:
+        frame = bytes(msg) if isinstance(msg, bytes | memoryview) else msg.pack(self.endpoint.mav)
+        if self.size + len(frame) > self.LIMIT:
+            self.send()
+        self.parts.append(frame)
+        self.size += len(frame)
+
+    def send(self) -> None:
+        if self.parts:
+            self.endpoint._send(b"".join(self.parts), self.address)
+            self.parts, self.size = [], 0
+
+
 def _next_due(due: float, now: float, period: float) -> float:
     """The next send time of a periodic message: on its grid, or restarted from now if it fell behind."""
     return now + period if due < now - period else due + period
@@ -555,36 +628,6 @@ def _param_name(raw) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return raw.split("\x00", 1)[0]
-
-
-def decode_attitude_target(msg) -> tuple[AttitudeSetpoint | None, str | None]:
-    """An ENU/FLU setpoint from SET_ATTITUDE_TARGET, or (None, reason) when it must be rejected."""
-    mask = msg.type_mask
-    values = [*msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust]
-    if not all(math.isfinite(v) for v in values):
-        return None, "non-finite value"
-    R_d = None
-    if not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-        q = np.array(msg.q, dtype=float)
-        if abs(float(np.linalg.norm(q)) - 1.0) > 1e-3:
-            return None, "quaternion not unit"
-        R_d = so3.from_quat(frames.quat_ned_to_enu(q))
-    rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
-    rates[[bool(mask & 1), bool(mask & 2), bool(mask & 4)]] = 0.0
-    thrust_body = None
-    thrust = None
-    if mask & THRUST_BODY_SET:
-        tb = _thrust_body_extension(msg)
-        if tb is None or not all(math.isfinite(v) for v in tb) or max(abs(v) for v in tb) > 1.0:
-            return None, "bad thrust_body"
-        thrust_body = frames.frd_to_flu(np.array(tb))
-    elif not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
-        if not 0.0 <= msg.thrust <= 1.0:
-            return None, "thrust outside 0..1"
-        thrust = float(msg.thrust)
-    if R_d is None and mask & 7 == 7:
-        return None, "ignores both attitude and rates"
-    return AttitudeSetpoint(R_d, frames.frd_to_flu(rates), thrust, thrust_body), None
 
 
 def _thrust_body_extension(msg) -> tuple[float, float, float] | None:
@@ -598,37 +641,23 @@ def _thrust_body_extension(msg) -> tuple[float, float, float] | None:
     return struct.unpack("<3f", ext[:12])
 
 
-def decode_mocap(msg, now: float):
-    """(t_meas, position ENU, R ENU←FLU, velocity ENU or None) from a mocap message, or None if unusable."""
+def mocap_message(fw: Firmware, msg, now: float) -> int:
+    """A pymavlink mocap message (ODOMETRY, ATT_POS_MOCAP, VISION_POSITION_ESTIMATE) → the firmware's estimator
+    through the compiled :func:`vehicle_fw.mavlink_kernels.mocap`; 0, or MOCAP_UNUSABLE."""
     mtype = msg.get_type()
     stamp = getattr(msg, "time_usec", None)
     if stamp is None:
         stamp = getattr(msg, "usec", 0)
-    t_meas = stamp * 1e-6 if stamp and abs(stamp * 1e-6 - now) < 1.0 else now
-    velocity = None
+    nan = math.nan
+    velocity, in_body = (nan, nan, nan), False
     if mtype == "ODOMETRY":
-        q = np.array(msg.q, dtype=float)
-        pos = np.array([msg.x, msg.y, msg.z])
-        v = np.array([msg.vx, msg.vy, msg.vz])
-        if np.all(np.isfinite(v)):
-            if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
-                R_ned = so3.from_quat(q) if np.all(np.isfinite(q)) and np.linalg.norm(q) > 0.5 else None
-                velocity = None if R_ned is None else frames.ned_to_enu(R_ned @ v)
-            else:
-                velocity = frames.ned_to_enu(v)
+        q = msg.q
+        velocity, in_body = (msg.vx, msg.vy, msg.vz), msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD
     elif mtype == "ATT_POS_MOCAP":
-        q = np.array(msg.q, dtype=float)
-        pos = np.array([msg.x, msg.y, msg.z])
+        q = msg.q
     else:  # VISION_POSITION_ESTIMATE
         q = so3.to_quat(so3.from_euler_zyx(msg.roll, msg.pitch, msg.yaw))
-        pos = np.array([msg.x, msg.y, msg.z])
-    position = frames.ned_to_enu(pos) if np.all(np.isfinite(pos)) else None
-    R = None
-    if np.all(np.isfinite(q)) and abs(float(np.linalg.norm(q)) - 1.0) < 1e-2:
-        R = so3.from_quat(frames.quat_ned_to_enu(q))
-    if position is None and R is None:
-        return None
-    return t_meas, position, R, velocity
+    return mk.mocap(fw.state, fw.config, int(stamp), msg.x, msg.y, msg.z, *map(float, q), *velocity, in_body, now)
 
 
 _HANDLERS = {

@@ -10,90 +10,92 @@ Both produce a thrust vector F [N, world ENU] and keep the current heading; the 
   thrust instead ramps down from that hover thrust at LND_THR_RAMP per second; the landing is detected when the
   vehicle stops descending (or the ramp is spent) and the vehicle disarms.
 
-m̂ is the hover thrust divided by g, so hold and land fly whatever the vehicle is carrying.
+m̂ is the hover thrust divided by g, so hold and land fly whatever the vehicle is carrying. The landing's state
+(integrator, ramp, landing detection) lives in the firmware's state record (:mod:`vehicle_fw.state`, ``land_*``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from dynamics.quadrotor import E3, GRAVITY
+from dynamics.quadrotor import GRAVITY
 
+MAX_HOLD_TILT = math.radians(20.0)
 MAX_LAND_TILT = math.radians(10.0)
 VZ_KP = 3.0  # 1/s, vertical speed loop of the landing
 VZ_KI = 1.0  # 1/s²
 
 
-@dataclass
-class LandingState:
-    thrust: float  # N, current collective estimate (integrator of the vertical loop / ramp)
-    hover_thrust: float  # N, thrust that was flying the vehicle when the landing began
-    started: float  # s, firmware time the landing began
-    stalled_since: float | None = None  # s, time the descent stopped (landing detection)
-    ramp_started: float | None = None
-
-
-def hold_thrust_vector(
-    position: np.ndarray, velocity: np.ndarray, target: np.ndarray, hover_thrust: float, kp: float, kd: float
-) -> np.ndarray:
-    """F for position hold at ``target`` [m]."""
+@njit(cache=True)
+def hold_thrust_vector(position, velocity, target, hover_thrust, kp, kd):
+    """F [N] for position hold at ``target`` [m]."""
     m = hover_thrust / GRAVITY
     acc = -kp * (position - target) - kd * velocity
     horizontal = math.hypot(acc[0], acc[1])
-    limit = math.tan(math.radians(20.0)) * GRAVITY
+    limit = math.tan(MAX_HOLD_TILT) * GRAVITY
     if horizontal > limit:
-        acc[:2] *= limit / horizontal
-    return m * (acc + GRAVITY * E3)
+        acc[0] *= limit / horizontal
+        acc[1] *= limit / horizontal
+    return np.array((m * acc[0], m * acc[1], m * (acc[2] + GRAVITY)))
 
 
-def land_thrust_vector(
-    state: LandingState,
-    velocity: np.ndarray,
-    have_mocap: bool,
-    descent_speed: float,
-    ramp_rate: float,
-    t: float,
-    h: float,
-) -> np.ndarray:
-    """F for one step of the landing; updates ``state`` (its integrator, ramp and landing detection)."""
-    m = state.hover_thrust / GRAVITY
+@njit(cache=True)
+def start_landing(st, hover_thrust, t):
+    """Begin a landing at firmware time t [s] from the thrust [N] that was flying the vehicle."""
+    s = st[0]
+    s.landing = True
+    s.land_thrust = hover_thrust
+    s.land_hover = hover_thrust
+    s.land_started = t
+    s.land_stalled_since = math.nan
+    s.land_ramp_started = math.nan
+
+
+@njit(cache=True)
+def land_thrust_vector(st, velocity, have_mocap, descent_speed, ramp_rate, t, h):
+    """F [N] for one step of the landing; updates the landing's state in the record ``s``."""
+    s = st[0]
+    hover = s.land_hover
+    m = hover / GRAVITY
     if have_mocap:
-        state.ramp_started = None
+        s.land_ramp_started = math.nan
         err = -descent_speed - velocity[2]
         # PI on the vertical speed (k_p = 3 /s, k_i = 1 /s², ζ ≈ 1.5: no overshoot past the descent speed).
-        state.thrust += m * VZ_KI * err * h
-        state.thrust = min(max(state.thrust, 0.3 * state.hover_thrust), 1.5 * state.hover_thrust)
-        vertical = state.thrust + m * VZ_KP * err
-        damping = -1.5 * velocity[:2]
+        s.land_thrust += m * VZ_KI * err * h
+        s.land_thrust = min(max(s.land_thrust, 0.3 * hover), 1.5 * hover)
+        vertical = s.land_thrust + m * VZ_KP * err
+        dx, dy = -1.5 * velocity[0], -1.5 * velocity[1]
         limit = math.tan(MAX_LAND_TILT) * GRAVITY
-        n = math.hypot(damping[0], damping[1])
+        n = math.hypot(dx, dy)
         if n > limit:
-            damping *= limit / n
-        F = np.array([m * damping[0], m * damping[1], vertical])
+            dx, dy = dx * limit / n, dy * limit / n
+        F = np.array((m * dx, m * dy, vertical))
         descending = velocity[2] < -0.25 * descent_speed
     else:
-        if state.ramp_started is None:
-            state.ramp_started = t
-            state.thrust = min(state.thrust, 0.97 * state.hover_thrust)
-        state.thrust = max(state.thrust - ramp_rate * state.hover_thrust * h, 0.0)
-        F = np.array([0.0, 0.0, state.thrust])
-        descending = state.thrust > 0.3 * state.hover_thrust
+        if math.isnan(s.land_ramp_started):
+            s.land_ramp_started = t
+            s.land_thrust = min(s.land_thrust, 0.97 * hover)
+        s.land_thrust = max(s.land_thrust - ramp_rate * hover * h, 0.0)
+        F = np.array((0.0, 0.0, s.land_thrust))
+        descending = s.land_thrust > 0.3 * hover
     if descending:
-        state.stalled_since = None
-    elif state.stalled_since is None:
-        state.stalled_since = t
+        s.land_stalled_since = math.nan
+    elif math.isnan(s.land_stalled_since):
+        s.land_stalled_since = t
     return F
 
 
-def landed(state: LandingState, t: float, dwell: float = 1.0) -> bool:
+@njit(cache=True)
+def landed(st, t, dwell=1.0):
     """True once the vehicle has not descended for ``dwell`` seconds although the loop has been asking it to
     (its thrust is below hover), and the landing has run for at least 1.5 s."""
+    s = st[0]
     return (
-        t - state.started >= 1.5
-        and state.stalled_since is not None
-        and t - state.stalled_since >= dwell
-        and state.thrust < 0.92 * state.hover_thrust
+        t - s.land_started >= 1.5
+        and not math.isnan(s.land_stalled_since)
+        and t - s.land_stalled_since >= dwell
+        and s.land_thrust < 0.92 * s.land_hover
     )

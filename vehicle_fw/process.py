@@ -18,12 +18,14 @@ import os
 import selectors
 import signal
 import socket
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vehicle_fw import step
 from vehicle_fw.firmware import Firmware
 from vehicle_fw.hil_link import HilLink
 from vehicle_fw.mavlink_endpoint import MavlinkEndpoint
@@ -34,6 +36,8 @@ log = logging.getLogger("vehicle_fw")
 WORLD_SILENCE = 2.0  # s of wall time without HIL_SENSOR before the clock free-runs
 ANNOUNCE_PERIOD = 1.0  # s between HEARTBEATs to a world that has not answered
 STATS_PERIOD = 5.0  # s of wall time between statistics writes
+STATS_STEPS = 800  # steps between looks at the wall clock while synchronised (1 s of simulated time)
+SYNCHRONIZED_WAIT = 0.2  # s, longest blocking wait for the world while synchronised
 RING = 8192
 
 
@@ -66,34 +70,37 @@ class FirmwareClock:
 
 
 class LoopStats:
-    """Step compute time and HIL arrival period, kept in rings for p50/p99."""
+    """Per HIL step: the handling time (datagram in → reply out, MAVLink included) and the arrival period, kept
+    in rings for p50/p99."""
 
     def __init__(self) -> None:
-        self.compute = np.zeros(RING)
         self.handle = np.zeros(RING)
         self.period = np.zeros(RING)
-        self.n_compute = 0
+        self.n_handle = 0
         self.n_period = 0
         self._last_arrival: float | None = None
         self.steps = 0
 
-    def record(self, arrival: float, compute_s: float, handle_s: float) -> None:
-        self.compute[self.n_compute % RING] = compute_s
-        self.handle[self.n_compute % RING] = handle_s
-        self.n_compute += 1
+    def record(self, arrival: float, handle_s: float) -> None:
+        self.handle[self.n_handle % RING] = handle_s
+        self.n_handle += 1
         if self._last_arrival is not None:
             self.period[self.n_period % RING] = arrival - self._last_arrival
             self.n_period += 1
         self._last_arrival = arrival
         self.steps += 1
 
+    def load(self) -> int:
+        """The last step's handling time as a fraction of the 800 Hz period, in permille (SYS_STATUS load)."""
+        if not self.n_handle:
+            return 0
+        return int(min(1.0, self.handle[(self.n_handle - 1) % RING] * 800.0) * 1000)
+
     def summary(self) -> dict:
-        c = self.compute[: min(self.n_compute, RING)] * 1e6
-        w = self.handle[: min(self.n_compute, RING)] * 1e6
+        w = self.handle[: min(self.n_handle, RING)] * 1e6
         p = self.period[: min(self.n_period, RING)] * 1e6
         out = {"steps": self.steps}
-        if c.size:
-            out["compute_us"] = {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99)), "max": float(c.max())}
+        if w.size:
             out["handle_us"] = {"p50": float(np.median(w)), "p99": float(np.percentile(w, 99)), "max": float(w.max())}
         if p.size:
             dev = np.abs(p - np.median(p))
@@ -114,14 +121,16 @@ class FirmwareProcess:
         self.params = params
         self.sysid = sysid
         self.firmware = Firmware(params)
+        self.firmware.config[0]["sysid"], self.firmware.config[0]["lockstep"] = sysid, lockstep
         self.clock = FirmwareClock()
         self.stats = LoopStats()
         self.stats_file = stats_file
         self.mav_sock = _udp_socket(ports.mav_bind)
         self.hil_sock = _udp_socket((ports.world[0], 0))
         self.endpoint = MavlinkEndpoint(
-            self.firmware, params, self.mav_sock, sysid, [ports.api_peer, ports.gcs_peer], self.clock.now
-        )
+            self.firmware, params, self.mav_sock, sysid, [ports.api_peer, ports.gcs_peer], self.clock.now,
+            self.stats.load,
+        )  # fmt: skip
         self.hil = HilLink(self.hil_sock, ports.world, sysid, lockstep)
         self._stop = False
         self.synchronized = False  # the world marks MAVLink I/O points (lockstep)
@@ -153,8 +162,8 @@ class FirmwareProcess:
         sel = selectors.DefaultSelector()
         sel.register(self.mav_sock, selectors.EVENT_READ, "mav")
         sel.register(self.hil_sock, selectors.EVENT_READ, "hil")
+        _set_receive_timeout(self.hil_sock, SYNCHRONIZED_WAIT)
         was_silent = True
-        mav_watched = True
         try:
             while not self._stop:
                 silent = self.clock.hil_silent()
@@ -163,18 +172,14 @@ class FirmwareProcess:
                     was_silent = silent
                     if silent:
                         self.synchronized = False
-                # Synchronised: MAVLink waits in the socket for the next sync point instead of waking the loop.
-                if mav_watched == self.synchronized:
-                    if self.synchronized:
-                        sel.unregister(self.mav_sock)
-                    else:
-                        sel.register(self.mav_sock, selectors.EVENT_READ, "mav")
-                    mav_watched = not self.synchronized
-                for key, _ in sel.select(0.02 if silent else 0.2):
-                    if key.data == "hil":
-                        self._drain_hil()
-                    else:
-                        self._drain_mav()
+                if self.synchronized:
+                    self._serve_synchronized()
+                else:
+                    for key, _ in sel.select(0.02 if silent else 0.2):
+                        if key.data == "hil":
+                            self._drain_hil()
+                        else:
+                            self._drain_mav()
                 if self.clock.hil_silent():
                     now_wall = time.monotonic()
                     if now_wall >= self._next_announce:
@@ -192,46 +197,80 @@ class FirmwareProcess:
             log.info("stopped: %s", json.dumps(self.stats.summary()))
         return 0
 
+    def _serve_synchronized(self) -> None:
+        """Lockstep with I/O points: block on the HIL socket alone (one system call per step, no poll), MAVLink
+        waiting in its socket for the next I/O point; back to the main loop after SYNCHRONIZED_WAIT without a
+        datagram or every STATS_STEPS steps for its housekeeping."""
+        hil = self.hil
+        hil.sock.setblocking(True)  # the receive timeout set on the socket bounds each wait
+        try:
+            for _ in range(STATS_STEPS):
+                if self._stop:
+                    return
+                got = hil.receive()
+                if got is None:
+                    return
+                self._on_hil(*got)
+        finally:
+            hil.sock.setblocking(False)
+
     def _drain_mav(self) -> None:
+        endpoint, sock = self.endpoint, self.mav_sock
         while True:
             try:
-                data, addr = self.mav_sock.recvfrom(4096)
+                n, addr = sock.recvfrom_into(endpoint.inbuf)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
                 return
-            self.endpoint.handle_datagram(data, addr)
+            endpoint.handle(n, addr)
 
     def _drain_hil(self) -> None:
         while True:
-            try:
-                data, addr = self.hil_sock.recvfrom(4096)
-            except (BlockingIOError, InterruptedError, OSError):
+            got = self.hil.receive()
+            if got is None:
                 return
-            sample = self.hil.sensor(data, addr)
-            if sample is not None:
-                self._step(*sample)
-                continue
-            for msg in self.hil.parse(data, addr):
-                if msg.get_type() == "ODOMETRY":
-                    self.endpoint.on_world_mocap(msg)
+            self._on_hil(*got)
 
-    def _step(self, time_usec: int, gyro: np.ndarray, acc: np.ndarray, sync: bool) -> None:
+    def _on_hil(self, n: int, addr: tuple[str, int]) -> None:
+        """One datagram from the world. A HIL_SENSOR is one step: in one compiled call unless it is a MAVLink I/O
+        point; there (lockstep) the MAVLink input is handled before the step and the telemetry sent before the
+        reply, so both links see a reproducible order. Unsynchronised (real time) the reply goes first and MAVLink
+        is served after it, off the step's path."""
         arrival = time.perf_counter()
-        self.synchronized = self.synchronized or sync
-        io_point = sync or not self.synchronized
-        t = time_usec * 1e-6
+        fw, hil = self.firmware, self.hil
+        result, events, time_us = step.hil_frame(fw.state, fw.config, hil.io, n)
+        if result < 0:
+            if result == step.NON_FINITE:
+                hil.errors += 1
+            else:
+                self._other_hil(n)
+            return
+        hil.sensor_from(addr)
+        t = time_us * 1e-6
         self.clock.on_hil(t)
-        if io_point:
+        if result == step.IO_POINT:
+            self.synchronized = True
             self._drain_mav()  # commands sent before this step apply to it
-        start = time.perf_counter()
-        motors, magnet = self.firmware.step(t, gyro, acc)
-        compute = time.perf_counter() - start
-        if io_point:
+            result, events = step.hil_step(fw.state, fw.config, hil.io)
+            if events:
+                fw.commander.report(events)
             self.endpoint.service(t)
-        self.hil.send_actuators(time_usec, motors, magnet, self.firmware.commander.armed)
-        self.stats.record(arrival, compute, time.perf_counter() - arrival)
-        self.endpoint.load_permille = int(min(1.0, compute * 800.0) * 1000)
+            hil.reply(result)
+        else:
+            hil.reply(result)
+            if events:
+                fw.commander.report(events)
+            if not self.synchronized and self.endpoint.due(t):
+                self.endpoint.service(t)
+        self.stats.record(arrival, time.perf_counter() - arrival)
+
+    def _other_hil(self, n: int) -> None:
+        if self.endpoint.on_world_odometry(self.hil.inview, n, self.hil.scratch):
+            return
+        for msg in self.hil.parse(n):
+            if msg.get_type() == "ODOMETRY":
+                self.endpoint.on_world_mocap(msg)
 
     def _write_stats(self) -> None:
         self._next_stats = time.monotonic() + STATS_PERIOD
@@ -258,6 +297,12 @@ def _batch_scheduling() -> None:
         os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
     except (AttributeError, OSError) as exc:
         log.info("batch scheduling unavailable (%s)", exc)
+
+
+def _set_receive_timeout(sock: socket.socket, seconds: float) -> None:
+    """SO_RCVTIMEO: a blocking receive returns EAGAIN after ``seconds`` (Python raises BlockingIOError)."""
+    whole = int(seconds)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", whole, int((seconds - whole) * 1e6)))
 
 
 def _udp_socket(address: tuple[str, int]) -> socket.socket:

@@ -307,7 +307,7 @@ def test_sigterm_stops_it_cleanly_and_parameters_persist(tmp_path):
     assert "stopped" in fut.log()
     assert yaml.safe_load(fut.param_file.read_text())["L1_EN"] == 0
     stats = json.loads(fut.stats_file.read_text())
-    assert stats["steps"] > 400 and stats["compute_us"]["p50"] > 0
+    assert stats["steps"] > 400 and stats["handle_us"]["p50"] > 0
 
 
 def test_heartbeats_flow_before_the_world_connects(tmp_path):

@@ -1,11 +1,11 @@
-"""The compiled SO(3) twins used by the 800 Hz step agree with the reference implementations in dynamics.so3."""
+"""The compiled twins in dynamics.kernels agree with their references in dynamics.so3, frames and quadrotor."""
 
 import numpy as np
 from hypothesis import given
 
-from dynamics import so3
+from dynamics import frames, quadrotor, so3
+from dynamics import kernels as k
 from tests.dynamics.strategies import angles, rotations, unit_vectors, vectors
-from vehicle_fw import so3_kernels as k
 
 
 @given(vectors, vectors)
@@ -41,3 +41,20 @@ def test_orthonormalisation_matches_the_reference(R):
     P = k.orthonormalize(noisy)
     assert so3.is_rotation(P, tol=1e-12)
     assert np.linalg.norm(P - R) < 1e-4
+
+
+@given(rotations())
+def test_quaternions_and_mavlink_euler_angles_match_the_reference(R):
+    q = so3.to_quat(R)
+    np.testing.assert_allclose(k.to_quat(R), q, atol=1e-12)
+    np.testing.assert_allclose(k.from_quat(q * 3.0), so3.from_quat(q * 3.0), atol=1e-14)
+    np.testing.assert_allclose(k.swap_quat(q), frames.swap_quat(q), atol=1e-15)
+    np.testing.assert_allclose(k.euler_ned_frd(R), frames.euler_ned_frd(R), atol=1e-12)
+
+
+@given(vectors, angles)
+def test_commanded_attitude_matches_the_reference(F, yaw):
+    F = F + np.array([0.0, 0.0, 20.0])  # a thrust vector well away from the heading
+    np.testing.assert_allclose(
+        k.commanded_attitude(F, yaw), quadrotor.commanded_attitude(F, quadrotor.heading(yaw)), atol=1e-12
+    )
