@@ -149,11 +149,16 @@ def attitude_error(R, R_d):
 
 
 @njit(cache=True)
-def commanded_attitude(F, yaw):
-    """R_c of (6.4) from a thrust vector F [N, world] and the heading b₁d = (cos ψ, sin ψ, 0), as
-    dynamics.quadrotor.commanded_attitude(F, heading(ψ))."""
+def heading(yaw):
+    """b₁d = (cos ψ, sin ψ, 0), as dynamics.quadrotor.heading."""
+    return np.array((math.cos(yaw), math.sin(yaw), 0.0))
+
+
+@njit(cache=True)
+def commanded_attitude(F, h):
+    """R_c of (6.4) from a thrust vector F [N, world] and the heading b₁d ``h``, as
+    dynamics.quadrotor.commanded_attitude."""
     b3 = F / math.sqrt(dot(F, F))
-    h = np.array((math.cos(yaw), math.sin(yaw), 0.0))
     b1 = h - dot(h, b3) * b3
     b1 = b1 / math.sqrt(dot(b1, b1))
     out = np.empty((3, 3))
@@ -219,3 +224,49 @@ def euler_ned_frd(R):
     pitch = math.asin(max(-1.0, min(1.0, R[2, 0])))  # asin(−M₂₀)
     yaw = math.atan2(R[0, 0], R[1, 0])
     return roll, pitch, yaw
+
+
+# --- TS² (dynamics.s2) -----------------------------------------------------------------------------------------
+@njit(cache=True)
+def s2_variation_constraint(q, omega):
+    """C(q, ω) of (2.24), 2×6, as dynamics.s2.variation_constraint."""
+    C = np.zeros((2, 6))
+    wq = cross(q, omega)  # −ωᵀ q^× = (q × ω)ᵀ
+    for j in range(3):
+        C[0, j] = q[j]
+        C[1, j] = wq[j]
+        C[1, 3 + j] = q[j]
+    return C
+
+
+@njit(cache=True)
+def s2_minus(q_k, omega_k, q_prev, omega_prev):
+    """x_k = 𝒳_k ⊖ 𝒳_{k−1} ∈ ℝ⁶ of Appendix B.1 (B.2)–(B.12), as dynamics.s2.minus."""
+    c = cross(q_prev, q_k)
+    s = math.sqrt(dot(c, c))
+    cos_t = dot(q_prev, q_k)
+    theta = math.atan2(s, cos_t)
+    if s > 0.0:
+        xi = c * (theta / s)
+    elif cos_t > 0.0:
+        xi = np.zeros(3)
+    else:
+        ref = np.array((1.0, 0.0, 0.0)) if abs(q_prev[0]) < 0.9 else np.array((0.0, 1.0, 0.0))
+        axis = ref - dot(ref, q_prev) * q_prev
+        xi = math.pi * axis / math.sqrt(dot(axis, axis))
+    R = expm(xi)
+    d = tmatvec(R, cross(omega_k, q_k)) - cross(omega_prev, q_prev)
+    delta_omega = -cross(d, q_prev) - dot(omega_prev, cross(xi, q_prev)) * q_prev
+    x = np.empty(6)
+    x[:3] = xi
+    x[3:] = delta_omega
+    return x
+
+
+@njit(cache=True)
+def s2_plus(q_prev, omega_prev, x):
+    """𝒳_k = 𝒳_{k−1} ⊕ x_k of Appendix B.1 (B.13)–(B.18), as dynamics.s2.plus."""
+    R = expm(x[:3])
+    q_k = matvec(R, q_prev)
+    qdot_k = matvec(R, cross(omega_prev, q_prev) - cross(q_prev, x[3:]))
+    return q_k, cross(q_k, qdot_k)

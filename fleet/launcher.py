@@ -34,6 +34,20 @@ class PortClashError(RuntimeError):
     """Some port this run needs is taken; nothing was started."""
 
 
+class KernelCompileError(RuntimeError):
+    """`vehicle-fw --compile-only` failed; nothing was started. The message holds its output."""
+
+
+def compile_firmware_kernels() -> None:
+    """Fill numba's cache with every firmware kernel before any firmware starts (~1 s when already cached).
+
+    Firmwares started on a cold cache would each compile for a minute, all at once; a lockstep world waiting for
+    them, and a ground station waiting for the world, would then time out (seen with three vehicles)."""
+    res = subprocess.run([_bin("vehicle-fw"), "--compile-only"], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise KernelCompileError(res.stdout + res.stderr)
+
+
 def _bin(name: str) -> str:
     return str(Path(sys.executable).with_name(name))
 
@@ -242,7 +256,9 @@ class FleetRun:
         return cls.prepare(cfg, run_dir, args, offset)
 
     def start(self, cpus: set[int] | None = None) -> None:
-        """Start every child; with ``cpus``, confine them to those CPUs (see :func:`simulation_cpus`)."""
+        """Compile the firmware kernels if needed, then start every child; with ``cpus``, confine them to those CPUs
+        (see :func:`simulation_cpus`). Raises KernelCompileError (nothing started) if the kernels do not compile."""
+        compile_firmware_kernels()
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
         def confine() -> None:
@@ -365,11 +381,11 @@ class Supervisor:
 
         run = self.run
         write_state(run.run_dir, "starting")
-        compile_kernels = subprocess.run([_bin("vehicle-fw"), "--compile-only"], capture_output=True, text=True)
-        if compile_kernels.returncode != 0:
-            self._fail("vehicle-fw", None, compile_kernels.stdout + compile_kernels.stderr)
+        try:
+            run.start(simulation_cpus(len(run.cfg.vehicles), run.cfg.clock == "lockstep"))
+        except KernelCompileError as exc:
+            self._fail("vehicle-fw", None, str(exc), "could not compile its kernels")
             return False
-        run.start(simulation_cpus(len(run.cfg.vehicles), run.cfg.clock == "lockstep"))
         probe = Probe(
             [
                 (v.name, run.cfg.ports(i)["sysid"], (v.mavlink.host, run.cfg.ports(i)["mav_port"]))

@@ -7,8 +7,9 @@ tick, never from the wall clock.
   every mocap frame the world published before that message has arrived (zenoh may deliver the two keys on different
   threads), so tick k sees exactly the frames due by t_k. :meth:`LockstepClock.done` acknowledges it on ``gs/ack``;
   the world does not start the MAVLink I/O step of tick k+1 before that. A repeated clock message (the world
-  re-publishes while it waits for an acknowledgement) is acknowledged again and otherwise ignored. No clock for
-  ``timeout`` seconds of wall time raises :class:`ClockLostError`.
+  re-publishes while it waits for an acknowledgement) is acknowledged again and otherwise ignored. No first clock
+  within ``start_timeout`` seconds of wall time (a world still waiting for its firmwares to start), or no clock for
+  ``timeout`` seconds once it runs, raises :class:`ClockLostError`.
 - :class:`RealtimeClock`: deadlines every 5 ms of monotonic wall time from the start; a tick that starts more than
   one period late skips the ticks it missed (counted in :attr:`RealtimeClock.skipped`) rather than running them in
   a burst.
@@ -42,17 +43,23 @@ class ClockLostError(RuntimeError):
 class LockstepClock:
     lockstep = True
 
-    def __init__(self, bus: GroundBus, timeout: float = 5.0):
+    def __init__(self, bus: GroundBus, timeout: float = 5.0, start_timeout: float = 150.0):
         self.bus = bus
-        self.timeout = timeout  # s of wall time
+        self.timeout = timeout  # s of wall time between two clock messages
+        self.start_timeout = start_timeout  # s of wall time for the first one
         self.last = -1
 
     def next(self) -> Tick:
         while True:
+            started = self.last >= 0
             try:
-                msg = self.bus.clock.get(timeout=self.timeout)
+                msg = self.bus.clock.get(timeout=self.timeout if started else self.start_timeout)
             except queue.Empty:
-                why = f"no sim/clock from the world for {self.timeout:g} s: it has stopped or is gone"
+                if started:
+                    why = f"no sim/clock from the world for {self.timeout:g} s: it has stopped or is gone"
+                else:
+                    why = (f"no sim/clock from the world within {self.start_timeout:g} s of joining: it is not "
+                           "running, or is still waiting for its firmwares (see its log)")  # fmt: skip
                 raise ClockLostError(why) from None
             if msg.tick <= self.last:
                 self.bus.ack(msg.tick)

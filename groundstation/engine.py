@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dynamics import so3, vec3
-from dynamics.quadrotor import E3, GRAVITY, heading
+from dynamics.quadrotor import E3, heading
 from dynamics.trajectories import SinusoidalSpline
 from groundstation.clock import TICK_US, LockstepClock, RealtimeClock, Tick
 from groundstation.control.agent import Command
-from groundstation.control.cbf import CbfFilter, CbfParams
+from groundstation.control.cbf import CbfFilter, CbfParams, commanded_accelerations
 from groundstation.control.centralized import CarrierModel, CentralizedPayloadControl, PayloadPose
 from groundstation.control.hybrid import HybridParams
 from groundstation.control.reference import PointReference
@@ -100,6 +100,16 @@ class TickStats:
         }
 
 
+class _DisturbanceState:
+    """The CBF's disturbance estimator, per vehicle in flight (rows in the filter's order)."""
+
+    def __init__(self, n: int):
+        self.v_prev = np.zeros((n, 3))  # m/s, the velocity last tick
+        self.alpha = np.zeros((n, 3))  # m/s², what the CBF let each vehicle ask for last tick
+        self.has_alpha = np.zeros(n, dtype=bool)
+        self.estimate = np.zeros((n, 3))  # m/s²
+
+
 class CarryGroup:
     """A centralized carry (§6.4): one payload, its carriers, a payload trajectory with a constant attitude.
 
@@ -158,7 +168,7 @@ class GroundStation:
         self._link_up: dict[str, bool] = dict.fromkeys(names, False)
         self._mocap_lost: dict[str, bool] = dict.fromkeys(names, False)
         self.cbf_infeasible_ticks = 0
-        self._dist: dict[str, list[np.ndarray]] = {}  # vehicle → [previous velocity, disturbance estimate]
+        self._dist = _DisturbanceState(0)
         self.frame_listeners: list[Callable[[wire.MocapFrame], None]] = []  # e.g. a recorder; called in step()
 
     # --- time -----------------------------------------------------------------------------------------------
@@ -250,24 +260,30 @@ class GroundStation:
         self.event("carry", None, f"{g.payload}: cables taut, centralized carry by {[v.name for v in g.vehicles]}")
 
     def _filter(self, commands: dict[str, Command]) -> None:
-        """The CBF-QP over every vehicle in flight; vehicles without a command are obstacles holding still."""
+        """The CBF-QP over every vehicle in flight; vehicles without a command are obstacles holding still. The
+        disturbance estimate of each vehicle is the low-passed (measured − commanded) acceleration: what pushes it
+        besides the acceleration the CBF gave it last tick (cbf.commanded_accelerations)."""
         flying = [v for v in self.vehicles.values() if v.state is not None]
         n = len(flying)
         if n < 2:
             return
-        x = np.array([v.state.x_Q for v in flying])
-        vel = np.array([v.state.v_Q for v in flying])
-        alpha_ref = np.zeros((n, 3))
-        for i, v in enumerate(flying):
-            cmd = commands.get(v.name)
-            if cmd is not None and cmd.design_mass > 0:
-                alpha_ref[i] = cmd.F / cmd.design_mass - GRAVITY * E3
         if n != self.cbf_n:
             self.cbf = CbfFilter(n, self.options.cbf)
-        disturbance = None
-        if self.options.cbf.disturbance_tau is not None:
-            disturbance = np.array([self._disturbance(v) for v in flying])
-        result = self.cbf.filter(x, vel, alpha_ref, disturbance)
+        if len(self._dist.v_prev) != n:
+            self._dist = _DisturbanceState(n)
+        d = self._dist
+        cmds = [commands.get(v.name) for v in flying]
+        x = np.array([v.state.x_Q for v in flying])
+        vel = np.array([v.state.v_Q for v in flying])
+        F = np.array([c.F if c is not None else _ZERO3 for c in cmds])
+        m = np.array([c.design_mass if c is not None else 0.0 for c in cmds])
+        active = np.array([v.task != "idle" for v in flying])
+        tau = self.options.cbf.disturbance_tau
+        alpha_ref = commanded_accelerations(
+            F, m, vel, d.v_prev, d.alpha, d.has_alpha, d.estimate, active, TICK_US * 1e-6, tau or 0.0, DISTURBANCE_LIMIT
+        )
+        result = self.cbf.filter(x, vel, alpha_ref, d.estimate if tau is not None else None)
+        d.has_alpha[:] = False
         if not result.feasible:
             self.cbf_infeasible_ticks += 1
             self.event("cbf_infeasible", None, f"CBF-QP infeasible ({result.status}): braking every vehicle to a hover")
@@ -277,31 +293,15 @@ class GroundStation:
                     v.hover(self.t)
                     commands[v.name] = v.compute(self.t)
             return
-        for i, v in enumerate(flying):
-            cmd = commands.get(v.name)
+        for i, (v, cmd) in enumerate(zip(flying, cmds, strict=True)):
             if cmd is None or cmd.design_mass <= 0:
                 continue
             delta = result.alpha[i] - alpha_ref[i]
             if float(delta @ delta) > 1e-12:
                 cmd.F = cmd.F + cmd.design_mass * delta
                 v.cbf_modified = True
-            v.alpha_commanded = result.alpha[i].copy()
-
-    def _disturbance(self, v: Vehicle) -> np.ndarray:
-        """Low-passed (measured − commanded) acceleration of a vehicle [m/s², world]: what pushes it besides the
-        acceleration the CBF gave it last tick. The measured one is the mocap filter's velocity differenced."""
-        dt = TICK_US * 1e-6
-        tau = self.options.cbf.disturbance_tau
-        est = self._dist.setdefault(v.name, [v.state.v_Q.copy(), np.zeros(3)])
-        if v.alpha_commanded is not None and v.task != "idle":
-            measured = (v.state.v_Q - est[0]) / dt
-            est[1] += (dt / (tau + dt)) * (measured - v.alpha_commanded - est[1])
-            np.clip(est[1], -DISTURBANCE_LIMIT, DISTURBANCE_LIMIT, out=est[1])
-        else:
-            est[1][:] = 0.0
-        est[0] = v.state.v_Q.copy()
-        v.alpha_commanded = None
-        return est[1]
+        d.alpha[:] = result.alpha
+        d.has_alpha[:] = m > 0
 
     @property
     def cbf_n(self) -> int:
@@ -440,3 +440,6 @@ class GroundStation:
         for v in self.vehicles.values():
             v.manager.close()
         self.bus.close()
+
+
+_ZERO3 = np.zeros(3)

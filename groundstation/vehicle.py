@@ -18,8 +18,9 @@ import math
 
 import numpy as np
 
+from dynamics import kernels as k
 from dynamics import vec3
-from dynamics.quadrotor import E3, GRAVITY, commanded_attitude, heading
+from dynamics.quadrotor import E3, GRAVITY, heading
 from dynamics.suspended_payload import SuspendedPayloadParams
 from dynamics.trajectories import Hold
 from groundstation.control.agent import AgentState, Command
@@ -73,7 +74,6 @@ class Vehicle:
         self.error = np.zeros(3)
         self.x_ref = np.zeros(3)
         self.cbf_modified = False
-        self.alpha_commanded: np.ndarray | None = None  # m/s², what the CBF let this vehicle ask for last tick
         self.fallback = False  # VMPC fell back to GeoPD this tick
 
     # --- estimation -------------------------------------------------------------------------------------------
@@ -197,7 +197,7 @@ class Vehicle:
         F = cmd.F
         if not np.all(np.isfinite(F)) or F[2] <= 0.0:
             F = np.array([0.0, 0.0, self.hanging_mass() * GRAVITY])
-        R_c = commanded_attitude(F, cmd.heading)
+        R_c = k.commanded_attitude(F, cmd.heading)
         self.command = cmd
         self.thrust_N = vec3.norm(F)
         self.thrust_acting += self._lag * (self.thrust_N - self.thrust_acting)

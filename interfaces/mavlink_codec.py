@@ -30,7 +30,6 @@ from numba import njit
 from pymavlink.dialects.v20 import common as mavlink
 
 STX = 0xFD
-HEADER_LEN = 10  # stx, len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _REFLECT = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
@@ -84,17 +83,28 @@ ATTITUDE_QUATERNION = Layout(mavlink.MAVLink_attitude_quaternion_message)
 ATTITUDE = Layout(mavlink.MAVLink_attitude_message)
 LOCAL_POSITION_NED = Layout(mavlink.MAVLink_local_position_ned_message)
 HEARTBEAT = Layout(mavlink.MAVLink_heartbeat_message)
+DEBUG_VECT = Layout(mavlink.MAVLink_debug_vect_message)
 
 _NAN21 = (NAN,) * 21
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET (missing from pymavlink's common.xml)
 _THRUST_BODY = struct.Struct("<3f")  # SET_ATTITUDE_TARGET's extension after its 39 base bytes
 
 
-def source(buf: bytes) -> tuple[int, int, int] | None:
-    """(msgid, sysid, compid) of a MAVLink 2 frame's header, or None if ``buf`` does not start one."""
-    if len(buf) < 12 or buf[0] != STX:
-        return None
-    return buf[7] | (buf[8] << 8) | (buf[9] << 16), buf[5], buf[6]
+def split_frames(buf: bytes) -> list[tuple[int, int, bytes]] | None:
+    """A datagram of unsigned MAVLink 2 frames, each as (msgid, sysid, frame bytes) — PX4 packs several messages
+    into one datagram — or None if it is anything else (MAVLink 1, signed frames, garbage: pymavlink's business).
+    CRCs are not checked here; :meth:`Layout.decode` checks them."""
+    out = []
+    off, n = 0, len(buf)
+    while off < n:
+        if n - off < 12 or buf[off] != STX or buf[off + 2] != 0:
+            return None
+        end = off + 12 + buf[off + 1]
+        if end > n:
+            return None
+        out.append((buf[off + 7] | (buf[off + 8] << 8) | (buf[off + 9] << 16), buf[off + 5], buf[off:end]))
+        off = end
+    return out
 
 
 # --- HIL link ----------------------------------------------------------------------------------------------------

@@ -30,7 +30,6 @@ from numba import njit
 from dynamics import kernels as k
 from vehicle_fw.state import HISTORY, new_config, new_state
 
-
 MAX_HEALTHY_INNOVATION = math.radians(10.0)  # rad, of the last mocap attitude
 
 

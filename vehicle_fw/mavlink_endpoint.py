@@ -430,7 +430,12 @@ class MavlinkEndpoint:
 
     def due(self, now: float) -> bool:
         """Whether :meth:`service` has anything to send at ``now`` (cheap: called after every real-time step)."""
-        return now >= self._next_event or self._params_pending or bool(self.fw.commander.events)
+        return (
+            now >= self._next_event
+            or now < self._last_service - 0.1  # the clock moved to the world's time base: service restarts
+            or self._params_pending
+            or bool(self.fw.commander.events)
+        )
 
     def service(self, now: float) -> None:
         """Send what is due at firmware time ``now``: heartbeats, streams, queued parameters, STATUSTEXT."""

@@ -115,7 +115,7 @@ def target(st, cfg, t, h, healthy):
         s.F[:] = outer_loop.land_thrust_vector(st, s.velocity, healthy, c.land_speed, c.land_thrust_ramp, t, h)
     if s.F[2] <= 1e-6:
         s.F[0], s.F[1], s.F[2] = 0.0, 0.0, 1e-6
-    s.R_d[:, :] = k.commanded_attitude(s.F, s.yaw_hold)
+    s.R_d[:, :] = k.commanded_attitude(s.F, k.heading(s.yaw_hold))
     s.Omega_d[:] = 0.0
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
+from numba import njit
 from scipy import sparse
 
 from dynamics.rigid_payload import grasp_map
@@ -68,6 +69,19 @@ def force_bounds(n: int, mu_h_max: float, mu_v_max: float) -> tuple[np.ndarray, 
     return lower, upper
 
 
+@njit(cache=True)
+def least_squares_forces(M, G, W, lower, upper):
+    """The fast path: μ̄ = M W (the unconstrained minimiser), whether it lies in the box (6.18b) — then it is the
+    QP's optimum — and its residual ‖G μ̄ − W‖."""
+    mu = M @ W
+    inside = True
+    for i in range(mu.size):
+        if mu[i] < lower[i] or mu[i] > upper[i]:
+            inside = False
+    r = G @ mu - W
+    return mu, inside, math.sqrt(np.sum(r * r))
+
+
 class ContactForceAllocation:
     """The allocation (6.18) for cables attached at ``attachments`` (n, 3) [m, payload frame]."""
 
@@ -94,11 +108,10 @@ class ContactForceAllocation:
         n = self.n
         if not math.isfinite(W.sum()):
             return AllocationResult(np.zeros((n, 3)), False, False, "non-finite wrench", _us(t0), math.nan)
-        mu = self._M @ W
-        lower, upper = self._lower, self._upper
-        if (mu >= lower).all() and (mu <= upper).all():
-            residual = self._residual(mu, W)
+        mu, inside, residual = least_squares_forces(self._M, self.G, W, self._lower, self._upper)
+        if inside:
             return AllocationResult(mu.reshape(n, 3), False, True, "fast path", _us(t0), residual)
+        lower, upper = self._lower, self._upper
 
         self._solver.update(q=-(self._Gt2 @ W))
         res = self._solver.solve(raise_error=False)

@@ -43,7 +43,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import osqp
+from numba import njit
 from scipy import sparse
+
+from dynamics.quadrotor import GRAVITY
 
 _ACCEPTED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
@@ -94,41 +97,63 @@ def pair_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n, 1)
 
 
-def difference_matrix(n: int) -> np.ndarray:
-    """D (m × n) with row k = e_i − e_j for the k-th pair, so D x stacks x_i − x_j (one mat-mul beats two gathers)."""
-    I, J = pair_indices(n)
-    D = np.zeros((I.size, n))
-    D[np.arange(I.size), I] = 1.0
-    D[np.arange(I.size), J] = -1.0
-    return D
-
-
-def barrier_terms(
-    x: np.ndarray, v: np.ndarray, D: np.ndarray, w: np.ndarray, delta: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """B (6.23), Ḃ (6.24), L_f²B and L_gL_fB (6.27) for the pairs of D; the last is (m, 3), the others (m,)."""
-    d = D @ x
-    dv = D @ v
-    Wd = d * w
-    B = (Wd * d).sum(1) - delta * delta
-    B_dot = 2.0 * (Wd * dv).sum(1)
-    Lf2B = 2.0 * (dv * w * dv).sum(1)
-    return B, B_dot, Lf2B, 2.0 * Wd
-
-
-def barrier_rhs(B: np.ndarray, B_dot: np.ndarray, Lf2B: np.ndarray, k1: float, k2: float) -> np.ndarray:
-    """b of (6.28): the row for pair ij reads L_gL_fB_ij (α_i − α_j) ≥ −k1 B_ij − k2 Ḃ_ij − L_f²B_ij."""
-    return -k1 * B - k2 * B_dot - Lf2B
-
-
-def row_values(LgLfB: np.ndarray, alpha: np.ndarray, D: np.ndarray) -> np.ndarray:
-    """𝒜ᾱ of (6.28) for accelerations alpha (n, 3)."""
-    return (LgLfB * (D @ alpha)).sum(1)
-
-
 def braking(v: np.ndarray, k_brake: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The fallback α_i = −k_brake v_i, clipped to the acceleration bounds."""
     return np.minimum(np.maximum(-k_brake * v, lo), hi)
+
+
+@njit(cache=True)
+def barrier_rows(x, v, alpha_ref, disturbance, has_disturbance, I, J, w, delta, k1, k2, lo, hi):
+    """Everything the filter needs before deciding whether to solve, in one pass over the pairs (i, j) = (I[k], J[k]):
+    the clipped reference, B (6.23), L_gL_fB (6.27), b (6.28) corrected by the disturbance estimate, and the slack
+    of each row at the clipped reference (tests/groundstation/test_cbf.py checks them against finite differences)."""
+    m = I.size
+    clipped = np.minimum(np.maximum(alpha_ref, lo), hi)
+    B, b, slack = np.empty(m), np.empty(m), np.empty(m)
+    LgLfB = np.empty((m, 3))
+    for r in range(m):
+        i, j = I[r], J[r]
+        Bv, Bdot, Lf2B, row_ref, row_d = -delta * delta, 0.0, 0.0, 0.0, 0.0
+        for a in range(3):
+            d = x[i, a] - x[j, a]
+            dv = v[i, a] - v[j, a]
+            wd = w[a] * d
+            Bv += wd * d
+            Bdot += 2.0 * wd * dv
+            Lf2B += 2.0 * dv * w[a] * dv
+            LgLfB[r, a] = 2.0 * wd
+            row_ref += 2.0 * wd * (clipped[i, a] - clipped[j, a])
+            if has_disturbance:
+                row_d += 2.0 * wd * (disturbance[i, a] - disturbance[j, a])
+        B[r] = Bv
+        b[r] = -k1 * Bv - k2 * Bdot - Lf2B - row_d
+        slack[r] = row_ref - b[r]
+    return clipped, B, LgLfB, b, slack
+
+
+@njit(cache=True)
+def commanded_accelerations(F, m, v, v_prev, alpha_prev, has_prev, dist, active, dt, tau, limit):
+    """The filter's inputs from the controllers' thrust vectors F (n, 3) [N] and design masses m (n,) [kg]:
+    α_ref = F/m − g e₃ where m > 0 (zero for a vehicle without a command, an obstacle holding still), and the
+    disturbance estimate d̂ (n, 3) [m/s²] advanced in place: d̂ ← d̂ + dt/(τ + dt) ((v − v_prev)/dt − α_prev − d̂),
+    clipped to ±limit, for every vehicle that was given α_prev last tick (has_prev) and is under control (active);
+    zero otherwise. v_prev is then set to v. τ ≤ 0: no estimate (d̂ stays zero)."""
+    n = F.shape[0]
+    alpha_ref = np.zeros((n, 3))
+    gain = dt / (tau + dt) if tau > 0.0 else 0.0
+    for i in range(n):
+        if m[i] > 0.0:
+            for a in range(3):
+                alpha_ref[i, a] = F[i, a] / m[i]
+            alpha_ref[i, 2] -= GRAVITY
+        for a in range(3):
+            if tau > 0.0 and has_prev[i] and active[i]:
+                measured = (v[i, a] - v_prev[i, a]) / dt
+                dist[i, a] = min(max(dist[i, a] + gain * (measured - alpha_prev[i, a] - dist[i, a]), -limit), limit)
+            else:
+                dist[i, a] = 0.0
+            v_prev[i, a] = v[i, a]
+    return alpha_ref
 
 
 class CbfFilter:
@@ -143,8 +168,8 @@ class CbfFilter:
         if np.any(self._w <= 0) or np.any(self._lo > self._hi) or np.any(np.array(p.h_weights) <= 0):
             raise ValueError("CbfParams: W and H must be positive definite and α_min ≤ α_max")
         I, J = pair_indices(n)
+        self._I, self._J = I.astype(np.int64), J.astype(np.int64)
         m = self._m = I.size
-        self._D = difference_matrix(n)
         self._pairs = np.column_stack([I, J])
         self._h2 = 2.0 * np.tile(np.array(p.h_weights, dtype=float), n)  # ½ᾱᵀPᾱ + qᵀᾱ with P = 2H, q = −2Hα_ref
         if m == 0:
@@ -187,15 +212,14 @@ class CbfFilter:
         if not math.isfinite(x.sum() + v.sum() + alpha_ref.sum()):
             hover = np.minimum(np.maximum(np.zeros((self.n, 3)), lo), hi)
             return CbfResult(hover, False, False, "non-finite input", self._pairs[:0], math.nan, _us(t0))
-        clipped = np.minimum(np.maximum(alpha_ref, lo), hi)
         if self._m == 0:
+            clipped = np.minimum(np.maximum(alpha_ref, lo), hi)
             return CbfResult(clipped, True, False, "fast path", self._pairs, math.inf, _us(t0))
-        B, B_dot, Lf2B, LgLfB = barrier_terms(x, v, self._D, self._w, p.delta)
-        b = barrier_rhs(B, B_dot, Lf2B, p.k1, p.k2)
-        if disturbance is not None:
-            b = b - row_values(LgLfB, disturbance, self._D)
+        clipped, B, LgLfB, b, slack = barrier_rows(
+            x, v, alpha_ref, _NO_DISTURBANCE if disturbance is None else disturbance, disturbance is not None,
+            self._I, self._J, self._w, p.delta, p.k1, p.k2, lo, hi,
+        )  # fmt: skip
         min_barrier = float(B.min())
-        slack = row_values(LgLfB, clipped, self._D) - b
         if slack.min() >= 0.0:
             return CbfResult(clipped, True, False, "fast path", self._pairs[:0], min_barrier, _us(t0))
 
@@ -218,3 +242,6 @@ class CbfFilter:
 
 def _us(t0_ns: int) -> float:
     return (time.perf_counter_ns() - t0_ns) / 1e3
+
+
+_NO_DISTURBANCE = np.zeros((1, 3))

@@ -29,9 +29,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from dynamics import so3, vec3
-from dynamics.quadrotor import E3, GRAVITY
+from dynamics import kernels as k
+from dynamics.quadrotor import GRAVITY
 from groundstation.control.agent import AgentState, Command
 from groundstation.control.allocation import AllocationParams, AllocationResult, ContactForceAllocation
 from groundstation.control.geopd import GeoPdGains, cable_force, pair_force
@@ -62,16 +63,47 @@ class CarrierModel:
     l: float  # m, cable length
 
 
-def payload_wrench(
-    pose: PayloadPose, ref: PointSample, R_d: np.ndarray, mass: float, inertia: np.ndarray, g: RigidPayloadGains
-) -> tuple[np.ndarray, np.ndarray]:
-    """(F world, M payload frame) of (6.16) for a constant reference attitude R_d."""
-    F = mass * (-g.kp * (pose.x - ref.x) - g.kd * (pose.v - ref.v) + ref.a + GRAVITY * E3)
-    e_R = so3.attitude_error(pose.R, R_d)
-    e_W = pose.Omega  # Ω − RᵀR_d Ω_d with Ω_d = 0
-    J = inertia
-    M = J @ (-g.kR * e_R - g.kW * e_W) + vec3.cross(pose.Omega, J @ pose.Omega)
+@njit(cache=True)
+def payload_wrench(x, v, R, Omega, x_d, v_d, a_d, R_d, mass, J, kp, kd, kR, kW):
+    """(F world, M payload frame) of (6.16) for a constant reference attitude R_d: the pose (x, v, R, Ω) against
+    the reference (x_d, ẋ_d, ẍ_d, R_d), gains per unit mass and inertia."""
+    F = np.empty(3)
+    for i in range(3):
+        F[i] = mass * (-kp * (x[i] - x_d[i]) - kd * (v[i] - v_d[i]) + a_d[i])
+    F[2] += mass * GRAVITY
+    e_R = k.attitude_error(R, R_d)
+    M = k.matvec(J, -kR * e_R - kW * Omega) + k.cross(Omega, k.matvec(J, Omega))  # e_Ω = Ω (Ω_d = 0)
     return F, M
+
+
+@njit(cache=True)
+def body_wrench_and_errors(x, v, R, Omega, x_d, v_d, a_d, R_d, mass, J, kp, kd, kR, kW, free_axis):
+    """W = [Rᵀ F; M] of (6.19) for (6.16), and the attitude errors [rad]: the whole rotation log(R_dᵀ R) and its
+    part the cables can produce (without the rotation about ``free_axis``, a zero vector when there is none)."""
+    F, M = payload_wrench(x, v, R, Omega, x_d, v_d, a_d, R_d, mass, J, kp, kd, kR, kW)
+    W = np.empty(6)
+    W[:3] = k.tmatvec(R, F)
+    W[3:] = M
+    rot = k.logm(k.tmatmul(R_d, R))
+    full = math.sqrt(k.dot(rot, rot))
+    rot = rot - k.dot(rot, free_axis) * free_axis
+    return W, full, math.sqrt(k.dot(rot, rot))
+
+
+@njit(cache=True)
+def carrier_forces(R, x_d, v_d, a_d, R_d, r, mu, x_L, v_L, q, omega, m_Q, m_g, l, gains, F_out, e_out, m_out):
+    """Every carrier's thrust vector (6.5)–(6.7) with its cable's contact force f_i = R μ_i fed forward, into
+    F_out (n, 3); the gripper errors e_i = x_Li − (x_d + R_d r_i) into e_out; the mass each law is designed for,
+    m_Q + m_g + f_iz/g, into m_out. ``gains`` is GeoPdGains.as_array (the integral is not used here)."""
+    kp, kd, kq, kw, max_tilt = gains[0], gains[1], gains[2], gains[3], gains[4]
+    zero = np.zeros(3)
+    for i in range(r.shape[0]):
+        f_i = k.matvec(R, mu[i])
+        e_x = x_L[i] - (x_d + k.matvec(R_d, r[i]))
+        e_out[i] = e_x
+        A = pair_force(e_x, v_L[i] - v_d, a_d, q[i], omega[i], m_Q[i], m_g[i], l[i], kp, kd) + f_i
+        F_out[i] = limit_tilt(cable_force(A, q[i], omega[i], zero, zero, m_Q[i], l[i], kq, kw), max_tilt)
+        m_out[i] = m_Q[i] + m_g[i] + f_i[2] / GRAVITY
 
 
 class CentralizedPayloadControl:
@@ -96,6 +128,12 @@ class CentralizedPayloadControl:
         self.gains = gains or RigidPayloadGains()
         self.pair_gains = pair_gains or GeoPdGains()
         self.allocation = ContactForceAllocation(self.r, allocation)
+        self._pair_gains = self.pair_gains.as_array()
+        self._m_Q = np.array([c.m_Q for c in carriers], dtype=float)
+        self._m_g = np.array([c.m_g for c in carriers], dtype=float)
+        self._l = np.array([c.l for c in carriers], dtype=float)
+        n = len(carriers)
+        self._F, self._m = np.zeros((n, 3)), np.zeros(n)
         self.last: AllocationResult | None = None
         self.errors = np.zeros((len(carriers), 3))
         self.position_error = np.zeros(3)
@@ -109,28 +147,22 @@ class CentralizedPayloadControl:
     def compute(
         self, pose: PayloadPose, ref: PointSample, agents: list[AgentState], headings: list[np.ndarray]
     ) -> list[Command]:
-        F, M = payload_wrench(pose, ref, self.R_d, self.mass, self.inertia, self.gains)
+        g = self.gains
+        W, full, producible = body_wrench_and_errors(
+            pose.x, pose.v, pose.R, pose.Omega, ref.x, ref.v, ref.a, self.R_d, self.mass, self.inertia, g.kp, g.kd,
+            g.kR, g.kW, _ZERO3 if self.free_axis is None else self.free_axis,
+        )  # fmt: skip
         self.position_error = pose.x - ref.x
-        rot = so3.log(self.R_d.T @ pose.R)  # payload frame
-        self.attitude_error_full_deg = math.degrees(vec3.norm(rot))
-        if self.free_axis is not None:
-            rot = rot - float(rot @ self.free_axis) * self.free_axis
-        self.attitude_error_deg = math.degrees(vec3.norm(rot))
-        result = self.allocation.solve(np.concatenate([pose.R.T @ F, M]))
+        self.attitude_error_full_deg, self.attitude_error_deg = math.degrees(full), math.degrees(producible)
+        result = self.allocation.solve(W)
         self.last = result
-        commands = []
-        for i, (s, c) in enumerate(zip(agents, self.carriers, strict=True)):
-            f_i = pose.R @ result.mu[i]
-            x_d = ref.x + self.R_d @ self.r[i]
-            e_x = s.x_L - x_d
-            self.errors[i] = e_x
-            A = pair_force(e_x, s.v_L - ref.v, ref.a, s.q, s.omega, c.m_Q, c.m_g, c.l, self.pair_gains) + f_i
-            zero = np.zeros(3)
-            Fi = cable_force(A, s.q, s.omega, zero, zero, c.m_Q, c.l, self.pair_gains)
-            Fi = limit_tilt(Fi, math.radians(self.pair_gains.max_tilt_deg))
-            # α = F/m − g e₃ is the pair's commanded acceleration only if m carries the load share too.
-            commands.append(Command(Fi, headings[i], None, c.m_Q + c.m_g + float(f_i[2]) / GRAVITY))
-        return commands
+        carrier_forces(
+            pose.R, ref.x, ref.v, ref.a, self.R_d, self.r, result.mu, np.array([s.x_L for s in agents]),
+            np.array([s.v_L for s in agents]), np.array([s.q for s in agents]), np.array([s.omega for s in agents]),
+            self._m_Q, self._m_g, self._l, self._pair_gains, self._F, self.errors, self._m,
+        )  # fmt: skip
+        # α = F/m − g e₃ is the pair's commanded acceleration only if m carries the load share too.
+        return [Command(self._F[i].copy(), headings[i], None, float(self._m[i])) for i in range(len(agents))]
 
 
 def _common_line(r: np.ndarray) -> np.ndarray | None:
@@ -142,3 +174,6 @@ def _common_line(r: np.ndarray) -> np.ndarray | None:
     u = u / np.linalg.norm(u)
     off_line = d - np.outer(d @ u, u)
     return u if float(np.abs(off_line).max()) < 1e-3 else None
+
+
+_ZERO3 = np.zeros(3)

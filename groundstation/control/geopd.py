@@ -15,7 +15,8 @@ is what the text after (6.8) wants (its printed k_q = k_q′/(m_Q l) would do th
 from the flatness reference (q_c differs from q_d only by the feedback, whose derivatives are not fed forward).
 ``tests/groundstation/test_payload_control.py`` checks the cable loop's Lyapunov function (6.8) decreases.
 
-Gains: k_x = (m_Q + m_L) k_p, k_v = (m_Q + m_L) k_d, again per unit mass. Units SI, world ENU, z up.
+Gains: k_x = (m_Q + m_L) k_p, k_v = (m_Q + m_L) k_d, again per unit mass. Units SI, world ENU, z up. The laws are
+compiled (numba): :func:`geopd_force` is one call per tick.
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from dynamics import vec3
-from dynamics.quadrotor import E3, GRAVITY
+from dynamics import kernels as k
+from dynamics.quadrotor import GRAVITY
 from groundstation.control.agent import AgentState, Command
 from groundstation.control.position import limit_tilt
 from groundstation.control.reference import PayloadSample
@@ -48,29 +50,50 @@ class GeoPdGains:
     ki: float = 2.0  # 1/s³
     integral_limit: float = 0.2  # m·s, anti-windup clamp of that integral per axis
 
+    def as_array(self) -> np.ndarray:
+        """(k_p, k_d, k_q′, k_ω′, max tilt [rad], k_i, integral limit) for :func:`geopd_force`."""
+        return np.array(
+            [self.kp, self.kd, self.kq, self.kw, math.radians(self.max_tilt_deg), self.ki, self.integral_limit]
+        )
 
-def pair_force(
-    e_x: np.ndarray, e_v: np.ndarray, a_d: np.ndarray, q: np.ndarray, omega: np.ndarray, m_Q: float, m_L: float,
-    l: float, gains: GeoPdGains,
-) -> np.ndarray:  # fmt: skip
-    """A of (6.5)."""
-    q_dot = vec3.cross(omega, q)
+
+@njit(cache=True)
+def pair_force(e_x, e_v, a_d, q, omega, m_Q, m_L, l, kp, kd):
+    """A of (6.5), gains per unit mass (k_p = k_x/(m_Q + m_L), k_d = k_v/(m_Q + m_L))."""
+    q_dot = k.cross(omega, q)
     m = m_Q + m_L
-    return m * (-gains.kp * e_x - gains.kd * e_v + a_d + GRAVITY * E3) + (m_Q * l * float(q_dot @ q_dot)) * q
+    centripetal = m_Q * l * k.dot(q_dot, q_dot)
+    A = np.empty(3)
+    for i in range(3):
+        A[i] = m * (-kp * e_x[i] - kd * e_v[i] + a_d[i]) + centripetal * q[i]
+    A[2] += m * GRAVITY
+    return A
 
 
-def cable_force(
-    A: np.ndarray, q: np.ndarray, omega: np.ndarray, omega_d: np.ndarray, omega_d_dot: np.ndarray, m_Q: float,
-    l: float, gains: GeoPdGains,
-) -> np.ndarray:  # fmt: skip
-    """F = F_∥ + F_⊥ of (6.6)–(6.7) for the requested pair force A."""
-    q_c = A * (-1.0 / vec3.norm(A))
-    e_q = vec3.cross(q_c, q)
-    e_w = omega + vec3.cross(q, vec3.cross(q, omega_d))
-    q_dot = vec3.cross(omega, q)
-    tangential_wd = omega_d_dot - float(q @ omega_d_dot) * q
-    w_dot = -gains.kq * e_q - gains.kw * e_w - float(q @ omega_d) * q_dot + tangential_wd
-    return float(A @ q) * q + (m_Q * l) * vec3.cross(q, w_dot)
+@njit(cache=True)
+def cable_force(A, q, omega, omega_d, omega_d_dot, m_Q, l, kq, kw):
+    """F = F_∥ + F_⊥ of (6.6)–(6.7) for the requested pair force A, cable gains k_q′, k_ω′."""
+    q_c = A * (-1.0 / math.sqrt(k.dot(A, A)))
+    e_q = k.cross(q_c, q)
+    e_w = omega + k.cross(q, k.cross(q, omega_d))
+    q_dot = k.cross(omega, q)
+    tangential_wd = omega_d_dot - k.dot(q, omega_d_dot) * q
+    w_dot = -kq * e_q - kw * e_w - k.dot(q, omega_d) * q_dot + tangential_wd
+    return k.dot(A, q) * q + (m_Q * l) * k.cross(q, w_dot)
+
+
+@njit(cache=True)
+def geopd_force(x_L, v_L, q, omega, ref_x, ref_v, ref_a, ref_omega, ref_omega_dot, m_Q, m_L, l, gains, integral, dt):
+    """One tick of GeoPD: A of (6.5) with the anti-windup integral of the load error (``integral`` [m·s] advanced in
+    place by dt [s]), the cable law (6.6)–(6.7), the tilt limit. ``gains`` is :meth:`GeoPdGains.as_array`."""
+    kp, kd, kq, kw, max_tilt, ki, limit = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6]
+    e_x = x_L - ref_x
+    A = pair_force(e_x, v_L - ref_v, ref_a, q, omega, m_Q, m_L, l, kp, kd)
+    if ki > 0.0:
+        for i in range(3):
+            integral[i] = min(max(integral[i] + e_x[i] * dt, -limit), limit)
+            A[i] -= (m_Q + m_L) * ki * integral[i]
+    return limit_tilt(cable_force(A, q, omega, ref_omega, ref_omega_dot, m_Q, l, kq, kw), max_tilt)
 
 
 class GeoPdControl:
@@ -81,17 +104,14 @@ class GeoPdControl:
         self.tick = tick  # s, the period compute() is called at (for the integral)
         self.integral = np.zeros(3)  # m·s
         self.gains = gains or GeoPdGains()
+        self._gains = self.gains.as_array()
         self.error = np.zeros(3)
 
     def force(self, x_L, v_L, q, omega, ref: PayloadSample) -> np.ndarray:
-        e_x = x_L - ref.x_L
-        A = pair_force(e_x, v_L - ref.v_L, ref.a_L, q, omega, self.m_Q, self.m_L, self.l, self.gains)
-        if self.gains.ki > 0.0:
-            lim = self.gains.integral_limit
-            self.integral = np.clip(self.integral + e_x * self.tick, -lim, lim)
-            A = A - (self.m_Q + self.m_L) * self.gains.ki * self.integral
-        F = cable_force(A, q, omega, ref.omega, ref.omega_dot, self.m_Q, self.l, self.gains)
-        return limit_tilt(F, math.radians(self.gains.max_tilt_deg))
+        return geopd_force(
+            x_L, v_L, q, omega, ref.x_L, ref.v_L, ref.a_L, ref.omega, ref.omega_dot, self.m_Q, self.m_L, self.l,
+            self._gains, self.integral, self.tick,
+        )  # fmt: skip
 
     def compute(self, s: AgentState, ref: PayloadSample) -> Command:
         self.error = s.x_L - ref.x_L

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dynamics.quadrotor import E3, GRAVITY
 from groundstation.control.agent import AgentState, Command
@@ -80,15 +81,25 @@ class PositionL1:
         self.v_hat = self.v_hat + self.p.dt * acc
 
 
-def limit_tilt(F: np.ndarray, max_tilt: float) -> np.ndarray:
-    """F with its horizontal part scaled so that F stays within ``max_tilt`` [rad] of vertical (F_z ≥ 0 kept)."""
-    fz = max(float(F[2]), 1e-3)
+@njit(cache=True)
+def limit_tilt(F, max_tilt):
+    """F with its horizontal part scaled so that F stays within ``max_tilt`` [rad] of vertical (F_z ≥ 0 kept);
+    always a new array."""
+    fz = max(F[2], 1e-3)
     h = math.hypot(F[0], F[1])
     limit = fz * math.tan(max_tilt)
-    if h <= limit:
-        return F if F[2] > 0 else np.array([F[0], F[1], fz])
-    s = limit / h
-    return np.array([F[0] * s, F[1] * s, fz])
+    s = 1.0 if h <= limit else limit / h
+    return np.array((F[0] * s, F[1] * s, F[2] if h <= limit and F[2] > 0 else fz))
+
+
+@njit(cache=True)
+def position_force(x, v, x_d, v_d, a_d, m, kp, kd):
+    """F = m(−k_p e_x − k_d e_v + ẍ_d + g e₃) of (3.39) for gains per unit mass (before the tilt limit)."""
+    F = np.empty(3)
+    for i in range(3):
+        F[i] = m * (-kp * (x[i] - x_d[i]) - kd * (v[i] - v_d[i]) + a_d[i])
+    F[2] += m * GRAVITY
+    return F
 
 
 class PositionControl:
@@ -101,16 +112,15 @@ class PositionControl:
         self.gains = gains or PositionGains()
         self.l1 = PositionL1(l1) if l1 is not None and l1.enabled else None
         self.error = np.zeros(3)
+        self._max_tilt = math.radians(self.gains.max_tilt_deg)
 
     def compute(self, s: AgentState, ref: QuadrotorSample) -> Command:
         g, m = self.gains, self.mass
-        e_x = s.x_Q - ref.x
-        e_v = s.v_Q - ref.v
-        self.error = e_x
-        F = m * (-g.kp * e_x - g.kd * e_v + ref.a + GRAVITY * E3)
+        self.error = s.x_Q - ref.x
+        F = position_force(s.x_Q, s.v_Q, ref.x, ref.v, ref.a, m, g.kp, g.kd)
         if self.l1 is not None:
             F = F - self.l1.adapt(s.v_Q, m)
-        F = limit_tilt(F, math.radians(g.max_tilt_deg))
+        F = limit_tilt(F, self._max_tilt)
         if self.l1 is not None:
             self.l1.predict(F, m)
         return Command(F, ref.heading, ref.Omega, m)

@@ -46,7 +46,7 @@ class GroundBus:
             self.session.declare_subscriber(f"{self.prefix}/sim/clock", self._on_clock),
         ]
         self._ack = self.session.declare_publisher(
-            f"{self.prefix}/gs/ack", congestion_control=zenoh.CongestionControl.BLOCK
+            f"{self.prefix}/gs/ack", congestion_control=zenoh.CongestionControl.BLOCK, express=True
         )
         self._state = {
             v: self.session.declare_publisher(

@@ -38,7 +38,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames, so3
+from dynamics import kernels as k
+from groundstation.links import mavlink_kernels as mk
 from groundstation.links.profiles import Profile
+from interfaces import mavlink_codec as codec
 
 MAV_RESULT = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
 
@@ -334,18 +337,26 @@ class DroneManager:
         self._setpoint_since_us: int | None = None
         self.sent = 0
         self.link_was_up = False
+        self._out = np.zeros(512, np.uint8)
+        self._outview = memoryview(self._out)
+        self._scratch = np.zeros(64, np.uint8)
+        _warm_up(self._out, self._scratch)
 
     # --- I/O -------------------------------------------------------------------------------------------------
     def send(self, msg) -> None:
+        self._send_bytes(msg.pack(self.mav))
+
+    def _send_bytes(self, buf) -> None:
         try:
-            self.sock.sendto(msg.pack(self.mav), self.address)
+            self.sock.sendto(buf, self.address)
             self.sent += 1
         except OSError as exc:
             if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN, errno.ENOBUFS):
                 raise
 
     def receive(self, now_us: int) -> None:
-        """Drain the socket and decode everything in it."""
+        """Drain the socket and decode everything in it: the attitude and position streams (150 messages/s) with
+        the direct codec, everything else with pymavlink."""
         while True:
             try:
                 data = self.sock.recv(65536)
@@ -353,18 +364,39 @@ class DroneManager:
                 break
             except ConnectionRefusedError:
                 continue
-            try:
-                messages = self.mav.parse_buffer(data) or []
-            except Exception:  # pymavlink raises assorted errors on garbage even in robust mode
-                self.malformed += 1
+            frames = codec.split_frames(data)
+            if frames is None:
+                self._parse(data, now_us)
                 continue
-            for msg in messages:
-                self._handle(msg, now_us)
+            for msgid, sysid, frame in frames:
+                fast = _FAST.get(msgid)
+                if fast is None:
+                    self._parse(frame, now_us)
+                    continue
+                kind, layout, handler = fast
+                values = layout.decode(frame)
+                if values is None:
+                    self.malformed += 1
+                elif sysid != self.target_system:
+                    self.foreign += 1
+                else:
+                    self.last_rx_us = now_us
+                    self.rx_counts[kind] += 1
+                    handler(self.telemetry, values)
         if now_us - self._rate_window_start_us >= 1_000_000:
             span = (now_us - self._rate_window_start_us) * 1e-6
             self.rates = {k: v / span for k, v in self.rx_counts.items()}
             self.rx_counts.clear()
             self._rate_window_start_us = now_us
+
+    def _parse(self, data: bytes, now_us: int) -> None:
+        try:
+            messages = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises assorted errors on garbage even in robust mode
+            self.malformed += 1
+            return
+        for msg in messages:
+            self._handle(msg, now_us)
 
     def _handle(self, msg, now_us: int) -> None:
         kind = msg.get_type()
@@ -390,11 +422,9 @@ class DroneManager:
             name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
             self.params_seen[name] = (self.profile.decode_param(msg.param_value, msg.param_type), msg.param_type)
         elif kind == "ATTITUDE_QUATERNION":
-            q = np.array([msg.q1, msg.q2, msg.q3, msg.q4])
-            if np.all(np.isfinite(q)) and float(q @ q) > 0.5:
-                t.attitude = so3.from_quat(frames.swap_quat(q))
+            _attitude_quaternion(t, (msg.time_boot_ms, msg.q1, msg.q2, msg.q3, msg.q4))
         elif kind == "LOCAL_POSITION_NED":
-            t.position = frames.swap_world(np.array([msg.x, msg.y, msg.z]))
+            _local_position(t, (msg.time_boot_ms, msg.x, msg.y, msg.z))
         elif kind == "SYS_STATUS":
             t.voltage = msg.voltage_battery * 1e-3 if msg.voltage_battery != 65535 else None
             t.battery_remaining = msg.battery_remaining if msg.battery_remaining >= 0 else None
@@ -403,8 +433,9 @@ class DroneManager:
         elif kind == "STATUSTEXT":
             self.statustext.append((now_us, msg.severity, msg.text))
             del self.statustext[:-50]
-        elif kind == "DEBUG_VECT" and msg.name.rstrip("\x00") == "L1_THETA":
-            t.l1_theta = frames.swap_body(np.array([msg.x, msg.y, msg.z]))
+        elif kind == "DEBUG_VECT":
+            _debug_vect(t, (msg.time_usec, msg.x, msg.y, msg.z, msg.name.encode() if isinstance(msg.name, str)
+                            else msg.name))  # fmt: skip
 
     # --- health ----------------------------------------------------------------------------------------------
     def link_up(self, now_us: int) -> bool:
@@ -439,19 +470,17 @@ class DroneManager:
                 self.operations.remove(op)
 
     def send_setpoint(self, now_us: int, R: np.ndarray, omega_ff: np.ndarray | None, thrust_N: float) -> float:
-        """SET_ATTITUDE_TARGET from R_c (world ENU ← body FLU), body-rate feed-forward [rad/s, FLU] and thrust [N].
-        Returns the normalised thrust sent."""
+        """SET_ATTITUDE_TARGET from R_c (world ENU ← body FLU), body-rate feed-forward [rad/s, FLU] and thrust [N],
+        built by the compiled :func:`~groundstation.links.mavlink_kernels.attitude_target_frame`. Returns the
+        normalised thrust sent."""
         thrust = min(max(thrust_N / self.max_thrust, 0.0), 1.0)
-        q = frames.swap_quat(so3.to_quat(R))
-        if omega_ff is None:
-            mask, rates = 7, (0.0, 0.0, 0.0)  # body rates ignored
-        else:
-            mask, rates = 0, tuple(frames.swap_body(omega_ff).tolist())
-        self.send(
-            self.mav.set_attitude_target_encode(
-                (now_us // 1000) & 0xFFFFFFFF, self.target_system, 1, mask, q.tolist(), *rates, thrust
-            )
-        )
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        n = mk.attitude_target_frame(
+            self._out, self._scratch, seq, self.params.sysid, self.params.compid, self.target_system,
+            (now_us // 1000) & 0xFFFFFFFF, R, _ZERO3 if omega_ff is None else omega_ff, omega_ff is not None, thrust,
+        )  # fmt: skip
+        self._send_bytes(self._outview[:n])
         if self._setpoint_since_us is None:
             self._setpoint_since_us = now_us
         return thrust
@@ -551,3 +580,35 @@ class DroneManager:
 
     def close(self) -> None:
         self.sock.close()
+
+
+# --- the telemetry the direct codec decodes (values in wire order, MAVLink's frames) ---------------------------
+def _attitude_quaternion(t: Telemetry, v: tuple) -> None:
+    q = np.array(v[1:5])
+    if math.isfinite(q.sum()) and float(q @ q) > 0.5:
+        t.attitude = k.from_quat(k.swap_quat(q))
+
+
+def _local_position(t: Telemetry, v: tuple) -> None:
+    t.position = frames.swap_world(v[1:4])
+
+
+def _debug_vect(t: Telemetry, v: tuple) -> None:
+    if v[4].rstrip(b"\x00") == b"L1_THETA":
+        t.l1_theta = frames.swap_body(v[1:4])
+
+
+_FAST: dict[int, tuple[str, codec.Layout, Callable[[Telemetry, tuple], None]]] = {
+    codec.ATTITUDE_QUATERNION.id: ("ATTITUDE_QUATERNION", codec.ATTITUDE_QUATERNION, _attitude_quaternion),
+    codec.LOCAL_POSITION_NED.id: ("LOCAL_POSITION_NED", codec.LOCAL_POSITION_NED, _local_position),
+    codec.ATTITUDE.id: ("ATTITUDE", codec.ATTITUDE, lambda _t, _v: None),
+    codec.DEBUG_VECT.id: ("DEBUG_VECT", codec.DEBUG_VECT, _debug_vect),
+}
+_ZERO3 = np.zeros(3)
+
+
+def _warm_up(out: np.ndarray, scratch: np.ndarray) -> None:
+    """Load (or compile) the compiled kernels of the link now, not on the first packet: a first call costs ~1 s
+    and would stall the loop that makes it."""
+    _attitude_quaternion(Telemetry(), (0, 1.0, 0.0, 0.0, 0.0))
+    mk.attitude_target_frame(out, scratch, 0, 0, 0, 0, 0, np.eye(3), _ZERO3, False, 0.0)

@@ -4,9 +4,9 @@ Mocap gives poses only, noisy (≈0.5 mm) and late (≈5 ms, DESIGN.md §1). For
 
 - position and velocity from a constant-velocity Kalman filter, one per axis. With the same measurement noise on
   every axis the three filters share one 2×2 covariance, so the step is a few scalar updates (white-acceleration
-  process noise of spectral density σ_a² [m²/s³], measurement variance σ_p² [m²]). A jump larger than
-  ``reset_jump`` (a body re-acquired after a dropout, or swapped markers) re-initialises the filter instead of being
-  smoothed in;
+  process noise of spectral density σ_a² [m²/s³], measurement variance σ_p² [m²]), compiled (:func:`track_step`).
+  A jump larger than ``reset_jump`` (a body re-acquired after a dropout, or swapped markers) re-initialises the
+  filter instead of being smoothed in;
 - attitude as measured (R world ← body from the quaternion) and the body angular velocity from successive
   attitudes, Ω = log(R_prevᵀ R)/Δt, through a first-order low-pass of time constant ``omega_tau``;
 - the frame's age (tick time − capture time) and dropout: a body not seen for ``dropout_timeout`` is *lost*.
@@ -26,8 +26,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from dynamics import so3
+from dynamics import kernels as k
 from groundstation.links.wire import MocapFrame
 
 
@@ -40,6 +41,32 @@ class IntakeParams:
     omega_tau: float = 0.02  # s, low-pass of the finite-difference angular velocity
     dropout_timeout: float = 0.1  # s without a sighting before a body counts as lost
     reset_jump: float = 0.3  # m, an innovation this large re-initialises the filter
+
+
+@njit(cache=True)
+def track_step(position, velocity, R_prev, omega, P, z, quat, dt, sigma_p, sigma_a, omega_tau, reset_jump):
+    """One measurement (position z [m], quaternion (w, x, y, z)) dt [s] after the last: the CV Kalman update shared
+    by the three axes, the attitude as measured and the low-passed Ω = log(R_prevᵀ R)/dt [rad/s, body].
+
+    Returns (position, velocity, R, omega, P, reset); P = (P11 [m²], P12 [m²/s], P22 [m²/s²]). ``reset``: the
+    innovation exceeded ``reset_jump`` [m] and the filter restarted at z with zero velocity and Ω."""
+    R = k.from_quat(quat)
+    P11, P12, P22 = P[0], P[1], P[2]
+    qa = sigma_a * sigma_a
+    P11 += dt * (2.0 * P12 + dt * P22) + qa * dt**3 / 3.0
+    P12 += dt * P22 + qa * dt * dt / 2.0
+    P22 += qa * dt
+    predicted = position + velocity * dt
+    innovation = z - predicted
+    if k.dot(innovation, innovation) > reset_jump * reset_jump:
+        return z.copy(), np.zeros(3), R, np.zeros(3), np.array((sigma_p * sigma_p, 0.0, 1.0)), True
+    S = P11 + sigma_p * sigma_p
+    K1, K2 = P11 / S, P12 / S
+    measured = k.logm(k.tmatmul(R_prev, R)) / dt
+    alpha = dt / (omega_tau + dt)
+    P_new = np.array(((1.0 - K1) * P11, (1.0 - K1) * P12, P22 - K2 * P12))
+    return (predicted + K1 * innovation, velocity + K2 * innovation, R, omega + alpha * (measured - omega), P_new,
+            False)  # fmt: skip
 
 
 class BodyTrack:
@@ -56,46 +83,26 @@ class BodyTrack:
         self.stamp_us: int | None = None  # last measurement, ground-station time base
         self.frames = 0
         self.resets = 0
-        self._P = (0.0, 0.0, 0.0)  # P11 [m²], P12 [m²/s], P22 [m²/s²], shared by the three axes
-
-    def _initialise(self, z: np.ndarray) -> None:
-        self.position = z.copy()
-        self.velocity = np.zeros(3)
-        self._P = (self.p.position_sigma**2, 0.0, 1.0)  # velocity unknown to ~1 m/s
+        self._P = np.zeros(3)  # P11 [m²], P12 [m²/s], P22 [m²/s²], shared by the three axes
 
     def update(self, stamp_us: int, z: np.ndarray, quat: np.ndarray) -> None:
-        R = so3.from_quat(quat)
         if self.stamp_us is not None and stamp_us <= self.stamp_us:  # a repeated or out-of-order frame
             return
         self.measured = z
         if self.stamp_us is None:
-            self._initialise(z)
-            self.R = R
+            self.position = z.copy()
+            self.velocity = np.zeros(3)
+            self._P = np.array((self.p.position_sigma**2, 0.0, 1.0))  # velocity unknown to ~1 m/s
+            self.R = k.from_quat(quat)
             self.stamp_us = stamp_us
             self.frames = 1
             return
-        dt = (stamp_us - self.stamp_us) * 1e-6
-        P11, P12, P22 = self._P
-        qa = self.p.acceleration_sigma**2
-        P11 += dt * (2.0 * P12 + dt * P22) + qa * dt**3 / 3.0
-        P12 += dt * P22 + qa * dt * dt / 2.0
-        P22 += qa * dt
-        predicted = self.position + self.velocity * dt
-        innovation = z - predicted
-        if float(innovation @ innovation) > self.p.reset_jump**2:
-            self._initialise(z)
-            self.resets += 1
-            self.omega = np.zeros(3)
-        else:
-            S = P11 + self.p.position_sigma**2
-            K1, K2 = P11 / S, P12 / S
-            self.position = predicted + K1 * innovation
-            self.velocity = self.velocity + K2 * innovation
-            self._P = ((1.0 - K1) * P11, (1.0 - K1) * P12, P22 - K2 * P12)
-            measured = so3.log(self.R.T @ R) / dt
-            alpha = dt / (self.p.omega_tau + dt)
-            self.omega = self.omega + alpha * (measured - self.omega)
-        self.R = R
+        p = self.p
+        self.position, self.velocity, self.R, self.omega, self._P, reset = track_step(
+            self.position, self.velocity, self.R, self.omega, self._P, z, quat, (stamp_us - self.stamp_us) * 1e-6,
+            p.position_sigma, p.acceleration_sigma, p.omega_tau, p.reset_jump,
+        )  # fmt: skip
+        self.resets += reset
         self.stamp_us = stamp_us
         self.frames += 1
 
@@ -118,6 +125,9 @@ class MocapIntake:
     """Tracks of the named bodies; other bodies in the frames are ignored."""
 
     def __init__(self, names: list[str], params: IntakeParams = IntakeParams(), same_clock: bool = True):
+        # Load (or compile) the filter's kernel now: its first call costs ~1 s and would stall the first frame.
+        track_step(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), np.ones(3), np.zeros(3), np.array([1.0, 0, 0, 0]),
+                   0.01, 1e-3, 1.0, 0.02, 1.0)  # fmt: skip
         self.tracks = {n: BodyTrack(n, params) for n in names}
         self.same_clock = same_clock
         self.offset_us: int | None = 0 if same_clock else None  # ground-station time − mocap time

@@ -3,9 +3,9 @@
 import numpy as np
 from hypothesis import given
 
-from dynamics import frames, quadrotor, so3
+from dynamics import frames, quadrotor, s2, so3
 from dynamics import kernels as k
-from tests.dynamics.strategies import angles, rotations, unit_vectors, vectors
+from tests.dynamics.strategies import angles, rotations, tangent_states, unit_vectors, vectors
 
 
 @given(vectors, vectors)
@@ -56,5 +56,15 @@ def test_quaternions_and_mavlink_euler_angles_match_the_reference(R):
 def test_commanded_attitude_matches_the_reference(F, yaw):
     F = F + np.array([0.0, 0.0, 20.0])  # a thrust vector well away from the heading
     np.testing.assert_allclose(
-        k.commanded_attitude(F, yaw), quadrotor.commanded_attitude(F, quadrotor.heading(yaw)), atol=1e-12
+        k.commanded_attitude(F, k.heading(yaw)), quadrotor.commanded_attitude(F, quadrotor.heading(yaw)), atol=1e-12
     )
+
+
+@given(tangent_states(), tangent_states())
+def test_ts2_minus_plus_and_constraint_match_the_reference(a, b):
+    (q1, w1), (q0, w0) = a, b
+    np.testing.assert_allclose(k.s2_minus(q1, w1, q0, w0), s2.minus(q1, w1, q0, w0), atol=1e-9)
+    x = s2.minus(q1, w1, q0, w0)
+    for mine, ref in zip(k.s2_plus(q0, w0, x), s2.plus(q0, w0, x), strict=True):
+        np.testing.assert_allclose(mine, ref, atol=1e-12)
+    np.testing.assert_allclose(k.s2_variation_constraint(q0, w0), s2.variation_constraint(q0, w0), atol=1e-15)

@@ -9,16 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from groundstation.control.cbf import (
-    CbfFilter,
-    CbfParams,
-    barrier_rhs,
-    barrier_terms,
-    braking,
-    difference_matrix,
-    pair_indices,
-    row_values,
-)
+from groundstation.control.cbf import CbfFilter, CbfParams, barrier_rows, braking, pair_indices
 
 DT = 1.0 / 200.0  # s, the ground station's control period
 P = CbfParams()
@@ -80,33 +71,46 @@ def fly(x0: np.ndarray, goals: np.ndarray, cbf: CbfFilter | None, seconds: float
     return {"closest": closest, "x": x, "qp_ticks": qp_ticks, "infeasible": infeasible, "active_slack": active_slack}
 
 
+def _rows(LgLfB: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """𝒜ᾱ of (6.28) from L_gL_fB: row ij is L_gL_fB_ij · (α_i − α_j)."""
+    I, J = pair_indices(len(alpha))
+    return (LgLfB * (alpha[I] - alpha[J])).sum(1)
+
+
 def test_barrier_rows_match_finite_differences_along_the_motion():
     rng = np.random.default_rng(7)
     p = CbfParams(weights=(1.0, 1.0, 2.5))  # a flattened-z ellipsoid exercises W ≠ I
     w = np.array(p.weights)
     n = 4
-    x, v, alpha = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
-    D = difference_matrix(n)
-    B, B_dot, Lf2B, LgLfB = barrier_terms(x, v, D, w, p.delta)
-    B_ddot = Lf2B + row_values(LgLfB, alpha, D)  # (6.25)
+    x, v = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    alpha = rng.uniform(-1.0, 1.0, size=(n, 3))  # inside the bounds, so the clipped reference is alpha itself
+    I, J = (a.astype(np.int64) for a in pair_indices(n))
+    lo, hi = np.array(p.alpha_min), np.array(p.alpha_max)
+    clipped, B, LgLfB, b, slack = barrier_rows(
+        x, v, alpha, np.zeros((1, 3)), False, I, J, w, p.delta, p.k1, p.k2, lo, hi
+    )
+    np.testing.assert_array_equal(clipped, alpha)
 
     h = 1e-4
     Bp, B0, Bm = (barrier(step(x, v, alpha, t)[0], w, p.delta) for t in (h, 0.0, -h))
+    B_dot, B_ddot = (Bp - Bm) / (2 * h), (Bp - 2 * B0 + Bm) / h**2  # (6.24), (6.25) by finite differences
     np.testing.assert_allclose(B, B0, atol=1e-12)
-    np.testing.assert_allclose(B_dot, (Bp - Bm) / (2 * h), atol=1e-7)  # (6.24)
-    np.testing.assert_allclose(B_ddot, (Bp - 2 * B0 + Bm) / h**2, atol=1e-5)  # (6.25)
-
-    # Row ij of 𝒜ᾱ ≥ b (6.28) is exactly B̈ + k1 B + k2 Ḃ ≥ 0 (6.26).
-    b = barrier_rhs(B, B_dot, Lf2B, p.k1, p.k2)
-    np.testing.assert_allclose(row_values(LgLfB, alpha, D) - b, B_ddot + p.k1 * B + p.k2 * B_dot, atol=1e-12)
+    # Row ij of 𝒜ᾱ ≥ b (6.28) is exactly B̈ + k1 B + k2 Ḃ ≥ 0 (6.26): its slack at α is that sum.
+    np.testing.assert_allclose(slack, B_ddot + p.k1 * B0 + p.k2 * B_dot, atol=1e-5)
     A, b_dense = dense_rows(x, v, p)
-    np.testing.assert_allclose(A @ alpha.ravel(), row_values(LgLfB, alpha, D), atol=1e-12)
+    np.testing.assert_allclose(A @ alpha.ravel(), _rows(LgLfB, alpha), atol=1e-12)
     np.testing.assert_allclose(b_dense, b, atol=1e-12)
+
+    # A disturbance estimate d moves each row's right side by 𝒜d̄.
+    d = rng.normal(size=(n, 3))
+    _, _, _, b_d, _ = barrier_rows(x, v, alpha, d, True, I, J, w, p.delta, p.k1, p.k2, lo, hi)
+    np.testing.assert_allclose(b_d, b - _rows(LgLfB, d), atol=1e-12)
 
     # Erratum (6.27): the row multiplies accelerations. Put forces m α there (as printed, μ_i) and B̈ is lost.
     m = np.array([0.86, 0.86, 1.2, 1.2])[:, None]
-    forces_row = Lf2B + row_values(LgLfB, m * alpha, D)
-    assert np.abs(forces_row - (Bp - 2 * B0 + Bm) / h**2).max() > 0.1
+    Lf2B = -b - p.k1 * B - p.k2 * B_dot
+    forces_row = Lf2B + _rows(LgLfB, m * alpha)
+    assert np.abs(forces_row - B_ddot).max() > 0.1
 
 
 def test_the_default_gains_give_real_negative_roots():

@@ -103,7 +103,7 @@ def test_the_cable_law_decreases_the_lyapunov_function_6_8():
     values = [V(q, w)]
     zero = np.zeros(3)
     for _ in range(round(4.0 / 0.001)):
-        F = cable_force(A, q, w, zero, zero, PAIR.m_Q, PAIR.l, g)
+        F = cable_force(A, q, w, zero, zero, PAIR.m_Q, PAIR.l, g.kq, g.kw)
 
         def f(_t, y, F=F):
             qq, ww = y[:3], y[3:]
@@ -142,7 +142,10 @@ def test_the_centralized_wrench_holds_the_payload_and_the_shares_add_up():
     r = np.array([[-0.8, 0.0, 0.05], [0.8, 0.0, 0.05]])
     pose = PayloadPose(np.array([0.0, 0.5, 1.0]), np.zeros(3), np.eye(3), np.zeros(3))
     ref = PointSample(np.array([0.0, 0.5, 1.0]), np.zeros(3), np.zeros(3))
-    F, M = payload_wrench(pose, ref, np.eye(3), m, np.diag(J), RigidPayloadGains())
+    g = RigidPayloadGains()
+    F, M = payload_wrench(
+        pose.x, pose.v, pose.R, pose.Omega, ref.x, ref.v, ref.a, np.eye(3), m, np.diag(J), g.kp, g.kd, g.kR, g.kW
+    )
     np.testing.assert_allclose(F, m * GRAVITY * E3)
     np.testing.assert_allclose(M, 0.0, atol=1e-12)
     carriers = [CarrierModel(0.75, 0.11, 0.8)] * 2
