@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from dynamics import motor, so3
 from fleet import mjcf
@@ -46,6 +47,25 @@ class Attachment:
     payload: int  # index into cfg.world.payloads
     plate: str
     weld: int  # equality id
+
+
+@njit(cache=True)
+def rotor_wrenches(speed, command, alive, max_speed, decay, kf, efficiency, alloc, xmat, xfrc, body, external, add):
+    """One substep of every vehicle's rotors (dynamics.motor): the speeds (n, 4) [rad/s] lag towards the commands
+    (exact discretisation, ``decay`` = e^(−h/τ) per vehicle; a dead vehicle's command is zero), thrust k_f ω² × the
+    motor efficiency, and the body wrench [f, M] = A T applied to each quadrotor body as a world-frame force
+    (along b₃) and torque in MuJoCo's ``xfrc`` (nbody, 6), plus the body's external force when ``add``."""
+    for i in range(body.size):
+        b = body[i]
+        thrust = np.empty(4)
+        for j in range(4):
+            target = command[i, j] * max_speed[i] if alive[i] else 0.0
+            speed[i, j] = target + (speed[i, j] - target) * decay[i]
+            thrust[j] = kf[i] * speed[i, j] * speed[i, j] * efficiency[i, j]
+        w = alloc[i] @ thrust  # [f, Mx, My, Mz], body frame
+        for r in range(3):
+            xfrc[b, r] = xmat[b, 3 * r + 2] * w[0] + (external[b, r] if add else 0.0)
+            xfrc[b, 3 + r] = xmat[b, 3 * r] * w[1] + xmat[b, 3 * r + 1] * w[2] + xmat[b, 3 * r + 2] * w[3]
 
 
 class LabPhysics:
@@ -102,9 +122,6 @@ class LabPhysics:
         self.kf = np.array([mp.thrust_coefficient for mp in self.motors])
         self.max_speed = np.array([mp.max_speed for mp in self.motors])
         self.decay = np.array([math.exp(-self.h / mp.time_constant) for mp in self.motors])
-        self._max_speed_col = self.max_speed[:, None]
-        self._decay_col = self.decay[:, None]
-        self._kf_col = self.kf[:, None]
         self._external_was_applied = False
         self.speed = np.zeros((n, 4))
         self.command = np.zeros((n, 4))
@@ -150,22 +167,15 @@ class LabPhysics:
 
     def step(self) -> list[Event]:
         m, d = self.model, self.data
-        target = np.where(self.alive[:, None], self.command, 0.0) * self._max_speed_col
-        body = self.body
-        applied = d.xfrc_applied
         external = bool(self.external_force.any())
         if external or self._external_was_applied:
-            applied[:, :3] = self.external_force
+            d.xfrc_applied[:, :3] = self.external_force
             self._external_was_applied = external
         for _ in range(self.substeps):
-            self.speed = target + (self.speed - target) * self._decay_col
-            thrusts = self._kf_col * self.speed * self.speed * self.efficiency
-            wrench = (self.alloc @ thrusts[:, :, None])[:, :, 0]  # [f, Mx, My, Mz] in each body frame
-            R = d.xmat[body].reshape(self.n, 3, 3)
-            applied[body, :3] = R[:, :, 2] * wrench[:, :1]
-            if external:
-                applied[body, :3] += self.external_force[body]
-            applied[body, 3:] = (R @ wrench[:, 1:, None])[:, :, 0]
+            rotor_wrenches(
+                self.speed, self.command, self.alive, self.max_speed, self.decay, self.kf, self.efficiency,
+                self.alloc, d.xmat, d.xfrc_applied, self.body, self.external_force, external,
+            )  # fmt: skip
             mujoco.mj_step(m, d)
         self.steps += 1
         return self._update_magnets()

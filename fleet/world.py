@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 import logging
-import selectors
+import math
 import signal
 import struct
 import time
@@ -41,9 +41,10 @@ from fleet import wire
 from fleet.bus import WorldBus
 from fleet.config import FleetConfig
 from fleet.faults import FaultEngine
-from fleet.hil import VehicleLink
+from fleet.hil import HilLinks
 from fleet.mocap import MocapEmulator
 from fleet.physics import FIRMWARE_STEP, Event, LabPhysics
+from interfaces import scheduling
 
 log = logging.getLogger("fleet.world")
 
@@ -51,6 +52,7 @@ TICK_STEPS = 4  # firmware steps per ground-station tick (5 ms)
 DEAD_AFTER = 2.0  # s of wall time without a reply before a vehicle is declared dead
 ACK_TIMEOUT = 10.0  # s of wall time a registered ground station may take to acknowledge a tick
 STATS_PERIOD = 1.0  # s of wall time between stats-file writes
+RESYNC_AFTER = 0.02  # s behind the real-time schedule before the world gives up catching up (16 steps)
 
 
 class World:
@@ -72,13 +74,12 @@ class World:
         self.tracked_bodies = np.array([self.physics.model.body(n).id for n in tracked])
         self.faults = FaultEngine(self.physics, self.mocap, list(cfg.world.faults), self.rng)
         self.bus = bus
-        self.links = [
-            VehicleLink(v.name, cfg.ports(i)["sysid"], (v.mavlink.host, cfg.ports(i)["hil_port"]))
-            for i, v in enumerate(cfg.vehicles)
-        ]
-        self.selector = selectors.DefaultSelector()
-        for i, link in enumerate(self.links):
-            self.selector.register(link.sock, selectors.EVENT_READ, i)
+        self.hil = HilLinks(
+            [v.name for v in cfg.vehicles],
+            [cfg.ports(i)["sysid"] for i in range(len(cfg.vehicles))],
+            [(v.mavlink.host, cfg.ports(i)["hil_port"]) for i, v in enumerate(cfg.vehicles)],
+        )
+        self._vehicle_index = {v.name: i for i, v in enumerate(cfg.vehicles)}
         self.truth_names = cfg.body_names()
         self.truth_bodies = np.array([self.physics.model.body(n).id for n in self.truth_names])
         self.truth_file = open(truth_log, "wb") if truth_log else None  # noqa: SIM115 (closed in close())
@@ -91,7 +92,7 @@ class World:
         self._mocap_published = 0
         self._last_clock = b""
         self._step_compute: list[float] = []
-        self._late = 0
+        self.resyncs = 0  # real time: schedules restarted after the world fell behind
         self._wall_start = time.monotonic()
         self._sim_start = 0.0
         self._step_deadline = 0.0
@@ -104,14 +105,14 @@ class World:
     def wait_for_vehicles(self, timeout: float) -> None:
         """Wait until every firmware has announced itself; those that do not are declared dead."""
         deadline = time.monotonic() + timeout
+        hil = self.hil
         while not self._stop and time.monotonic() < deadline:
-            for key, _ in self.selector.select(0.1):
-                self.links[key.data].receive()
-            if all(link.firmware is not None for link in self.links):
+            for i in hil.ready(0.1):
+                hil.receive(i, time.monotonic())
+            if hil.connected.all():
                 return
-        for i, link in enumerate(self.links):
-            if link.firmware is None:
-                self._declare_dead(i, "never connected")
+        for i in np.flatnonzero(~hil.connected):
+            self._declare_dead(int(i), f"never connected (no HEARTBEAT within {timeout:.0f} s)")
 
     def wait_for_ground_station(self, timeout: float) -> bool:
         """Lockstep runs flown by a ground station start only once it has registered, so they are reproducible
@@ -128,6 +129,8 @@ class World:
         """Step until stopped (or for ``duration`` simulated seconds)."""
         signal.signal(signal.SIGINT, self.request_stop)
         signal.signal(signal.SIGTERM, self.request_stop)
+        if self.realtime:
+            scheduling.realtime(scheduling.WORLD_PRIORITY, log)
         self.wait_for_vehicles(connect_timeout)
         if wait_for_gs > 0 and not self.realtime and not self.wait_for_ground_station(wait_for_gs):
             log.warning("no ground station registered within %.0f s; stepping without one", wait_for_gs)
@@ -146,8 +149,7 @@ class World:
         if self.truth_file:
             self.truth_file.close()
             self.truth_file = None
-        for link in self.links:
-            link.close()
+        self.hil.close()
         if self.bus:
             self.bus.close()
             self.bus = None
@@ -227,35 +229,33 @@ class World:
         ph = self.physics
         t, t_us = ph.time, ph.time_us
         if self.realtime:
-            # Pace on the wall clock: step s starts at wall_start + s · h and must be done by the next one's start.
             # Pace on the wall clock: step s starts at wall_start + s · h; replies may take until the next step's
-            # start plus half a step before the last command is kept (the step after catches up).
+            # start plus half a step before the last command is kept (the step after catches up). A world that
+            # has fallen more than RESYNC_AFTER behind (the machine stalled it) starts a new schedule from now
+            # rather than racing through the steps it missed: simulated time then runs slower than the wall
+            # clock for a moment, which the stats show (resyncs, real-time factor).
             target = self._wall_start + (t - self._sim_start)
-            self._step_deadline = target + 1.5 * FIRMWARE_STEP
             ahead = target - time.monotonic()
+            if ahead < -RESYNC_AFTER:
+                self._wall_start -= ahead
+                self.resyncs += 1
+                target, ahead = target - ahead, 0.0
+            self._step_deadline = target + 1.5 * FIRMWARE_STEP
             if ahead > 0:
                 time.sleep(ahead)
         for ev in self.faults.update(t, FIRMWARE_STEP):
             self._emit(ev)
         self._mocap(t)
         gyro, acc = ph.imu()
-        waiting = []
-        for i, link in enumerate(self.links):
-            if link.dead:
-                continue
-            link.send_sensor(t_us, gyro[i], acc[i], sync)
-            waiting.append(i)
         self._pending_t_us = t_us
-        return waiting
+        return self.hil.send_sensors(t_us, gyro, acc, sync)
 
-    def _finish_step(self, waiting: list[int]) -> None:
+    def _finish_step(self, waiting: np.ndarray) -> None:
         """Integrate the step with the commands the firmwares gave for the previous one, while they compute this
         one's (one step, 1.25 ms, of actuation latency; the work of world and firmwares overlaps), then collect
         their answers."""
         ph = self.physics
-        ph.set_commands(
-            np.array([link.commands for link in self.links]), np.array([link.magnet for link in self.links])
-        )
+        ph.set_commands(self.hil.commands, self.hil.magnet)
         start = time.perf_counter()
         for ev in ph.step():
             self._emit(ev)
@@ -271,52 +271,54 @@ class World:
         forwarded = self.mocap.due_for_forwarding(t)
         if self.cfg.world.mocap.forward != "world":
             return
+        index = self._vehicle_index
         for frame in forwarded:
-            for link in self.links:
-                if link.name in frame.names and not link.dead:
-                    k = frame.names.index(link.name)
-                    link.send_odometry(round(frame.stamp * 1e6), frame.positions[k], frame.quaternions[k])
+            for k, name in enumerate(frame.names):
+                i = index.get(name)
+                if i is not None:
+                    self.hil.send_odometry(i, round(frame.stamp * 1e6), frame.positions[k], frame.quaternions[k])
 
-    def _collect(self, waiting: list[int], t_us: int) -> None:
+    def _collect(self, waiting: np.ndarray, t_us: int) -> None:
         """Lockstep: until every waiting vehicle answered t_us (or is declared dead). Realtime: until the step's
-        deadline, keeping late vehicles' last commands."""
-        if not waiting:
-            return
-        pending = set(waiting)
-        start = time.monotonic()
-        deadline = self._step_deadline if self.realtime else start + DEAD_AFTER
-        while pending:
-            timeout = deadline - time.monotonic()
-            if timeout <= 0:
-                break
-            for key, _ in self.selector.select(timeout):
-                i = key.data
-                link = self.links[i]
-                link.receive()
-                if i in pending and link.last_reply_us >= t_us:
-                    pending.discard(i)
+        deadline, keeping late vehicles' last commands. Whatever the deadline, every socket is read once more before
+        a vehicle is counted late: a world that fell behind must still hear the replies that are waiting."""
+        hil = self.hil
+        pending = {int(i) for i in np.flatnonzero(waiting)}
         if not pending:
             return
-        if self.realtime:
-            self._late += len(pending)
+        deadline = self._step_deadline if self.realtime else time.monotonic() + DEAD_AFTER
+        while pending:
+            timeout = deadline - time.monotonic()
+            ready = hil.ready(timeout)
             now = time.monotonic()
+            for i in ready:
+                hil.receive(i, now)
+            for i in list(pending):
+                if hil.last_reply_us[i] >= t_us:
+                    pending.discard(i)
+            if not ready and timeout <= 0:
+                break
+        if not pending:
+            return
+        now = time.monotonic()
+        if self.realtime:
             for i in pending:
-                link = self.links[i]
-                link.late_steps += 1
-                if link.last_reply_wall is not None and now - link.last_reply_wall > DEAD_AFTER:
+                hil.late_steps[i] += 1
+                last = hil.last_reply_wall[i]
+                if math.isfinite(last) and now - last > DEAD_AFTER:
                     self._declare_dead(i, f"no HIL reply for {DEAD_AFTER:.0f} s")
             return
         for i in pending:
             self._declare_dead(i, f"no HIL reply for {DEAD_AFTER:.0f} s")
 
     def _declare_dead(self, i: int, why: str) -> None:
-        link = self.links[i]
-        if link.dead:
+        if self.hil.dead[i]:
             return
-        link.dead = True
+        self.hil.dead[i] = True
         self.physics.kill(i)
-        self._emit(Event(self.physics.time, "vehicle_dead", link.name, {"reason": why}))
-        log.error("vehicle %s declared dead: %s", link.name, why)
+        name = self.hil.names[i]
+        self._emit(Event(self.physics.time, "vehicle_dead", name, {"reason": why}))
+        log.error("vehicle %s declared dead: %s", name, why)
 
     def _emit(self, event: Event) -> None:
         self.events.append(event)
@@ -362,8 +364,9 @@ class World:
             "real_time_factor": round(sim / wall, 3) if wall > 0 else None,
             "steps": self.physics.steps,
             "physics_step_us": {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99))},
-            "late_steps": {link.name: link.late_steps for link in self.links},
-            "dead": [link.name for link in self.links if link.dead],
+            "late_steps": {name: int(n) for name, n in zip(self.hil.names, self.hil.late_steps, strict=True)},
+            "resyncs": self.resyncs,
+            "dead": [name for name, dead in zip(self.hil.names, self.hil.dead, strict=True) if dead],
             "events": [asdict(e) for e in self.events[-50:]],
         }
 

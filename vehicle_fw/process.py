@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import selectors
 import signal
 import socket
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from interfaces import scheduling
 from vehicle_fw import step
 from vehicle_fw.firmware import Firmware
 from vehicle_fw.hil_link import HilLink
@@ -150,7 +150,9 @@ class FirmwareProcess:
         signal.signal(signal.SIGINT, self.request_stop)
         signal.signal(signal.SIGTERM, self.request_stop)
         if self.hil.lockstep:
-            _batch_scheduling()
+            scheduling.batch(log)
+        else:
+            scheduling.realtime(scheduling.FIRMWARE_PRIORITY, log)
         t0 = time.monotonic()
         self.warm_up()
         log.info(
@@ -286,17 +288,6 @@ class FirmwareProcess:
             self.stats_file.write_text(json.dumps(summary, indent=1))
         except OSError:
             pass
-
-
-def _batch_scheduling() -> None:
-    """Lockstep only: ask Linux not to let this process preempt the one that woke it. The world sends each firmware
-    its HIL_SENSOR in turn; with normal scheduling each firmware, woken by the send, preempts the world on its core
-    and runs its step before the world can send to the next, which serialises the whole fleet. Batch tasks wait for
-    the sender to block, so all the firmwares then run in parallel on the free cores."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError) as exc:
-        log.info("batch scheduling unavailable (%s)", exc)
 
 
 def _set_receive_timeout(sock: socket.socket, seconds: float) -> None:
