@@ -18,9 +18,10 @@ $(STAMP): pyproject.toml | $(PY)
 run: $(STAMP)
 	$(VENV)/bin/fleet run missions/two_drone_plank.yaml
 
+# Two workers: the tests that start processes run in order on one (tests/conftest.py), the rest beside them.
 # pytest exits 5 when it collected no tests: that is reported as a failure, never as a pass.
 test: $(STAMP)
-	@$(PY) -m pytest -q $(PYTEST_ARGS); status=$$?; \
+	@$(PY) -m pytest -q -n 2 --dist loadgroup $(PYTEST_ARGS); status=$$?; \
 	if [ $$status -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$status
 
 lint: $(STAMP)

@@ -1,7 +1,8 @@
 """Whole-fleet benchmarks with every process on this machine.
 
 1. Lockstep real-time factor with 1, 3 and 6 vehicles held at hover by a scripted pymavlink driver that takes part
-   in lockstep (zenoh acks, no ground station): simulated seconds per wall second, from the world's statistics.
+   in lockstep (the lockstep link's acks, no ground station): simulated seconds per wall second, from the world's
+   statistics.
 2. Real-time mode: the firmwares' HIL step period and its jitter (p50/p99 of |period − median|), with 3 vehicles.
 
 Run: `.venv/bin/python benchmarks/bench_fleet.py [--seconds S]`. Budget (DESIGN.md §9): lockstep ≥ 2× real time for
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
@@ -32,15 +32,14 @@ def fleet_of(n: int) -> FleetConfig:
     return FleetConfig.model_validate({"name": f"hover{n}", "vehicles": vehicles, "seed": 1})
 
 
-def lockstep_rtf(n: int, seconds: float, tmp: Path, packed: bool) -> dict:
+def lockstep_rtf(n: int, seconds: float, tmp: Path) -> dict:
+    """Lockstep with the scripted driver in the ground station's place: the real-time factor of ``seconds`` of
+    steady hover (after 2 s to take off) and the world's phase times."""
     cfg = fleet_of(n)
     offset = launcher.choose_offset(cfg, None)
     cfg = launcher.resolve(cfg, offset, f"bench-{n}", "lockstep")
-    run = launcher.FleetRun.prepare(cfg, tmp / f"lockstep-{n}-{packed}", ["--wait-for-gs", "60"], offset)
-    cpus = sorted(os.sched_getaffinity(0))
-    run.start({cpus[0]} if packed else None)
-    if packed and len(cpus) > 1:
-        os.sched_setaffinity(0, set(cpus[1:]))  # the driver plays the ground station's part, on the other CPUs
+    run = launcher.FleetRun.prepare(cfg, tmp / f"lockstep-{n}", ["--wait-for-gs", "60"], offset)
+    run.start()
     driver = ScriptedDriver(cfg, altitude=1.0)
     try:
         warm = round(2.0 / 0.005)
@@ -54,14 +53,12 @@ def lockstep_rtf(n: int, seconds: float, tmp: Path, packed: bool) -> dict:
     finally:
         driver.close()
         run.stop()
-        os.sched_setaffinity(0, set(cpus))
-    rtf = measured * 0.005 / wall
-    heights = driver.heights[-1]
     return {
         "vehicles": n,
-        "rtf": rtf,
-        "physics_p50_us": s1["physics_step_us"]["p50"],
-        "heights": heights.round(2).tolist(),
+        "rtf": measured * 0.005 / wall,
+        "physics_p50_us": s1["phase_us"]["physics"]["p50"],
+        "replies_p50_us": s1["phase_us"]["replies"]["p50"],
+        "heights": driver.heights[-1].round(2).tolist(),
     }
 
 
@@ -70,7 +67,7 @@ def realtime_jitter(n: int, seconds: float, tmp: Path) -> list[dict]:
     offset = launcher.choose_offset(cfg, None)
     cfg = launcher.resolve(cfg, offset, f"rt-{n}", "realtime")
     run = launcher.FleetRun.prepare(cfg, tmp / f"realtime-{n}", [], offset)
-    run.start(launcher.simulation_cpus(n, lockstep=False))
+    run.start()
     try:
         time.sleep(8.0 + seconds)  # start-up, then measure (the firmware keeps the last 8192 steps ≈ 10 s)
         stats = [json.loads((run.run_dir / f"{v.name}.stats.json").read_text()) for v in cfg.vehicles]
@@ -97,13 +94,11 @@ def main() -> None:
         tmp = Path(tmp)
         print("lockstep, scripted hover driver in lockstep (no ground station): real-time factor")
         for n in (1, 3, 6):
-            for packed in (True, False):
-                r = lockstep_rtf(n, args.seconds, tmp, packed)
-                where = "world + firmwares on one CPU" if packed else "processes spread over all CPUs"
-                print(
-                    f"  {n} vehicle(s), {where:31s}: {r['rtf']:.2f}× real time   (world physics step p50 "
-                    f"{r['physics_p50_us']:.0f} µs; heights {r['heights']})"
-                )
+            r = lockstep_rtf(n, args.seconds, tmp)
+            print(
+                f"  {n} vehicle(s): {r['rtf']:.2f}× real time   (world physics step p50 {r['physics_p50_us']:.0f} µs, "
+                f"waiting for the firmwares p50 {r['replies_p50_us']:.0f} µs; heights {r['heights']})"
+            )
         for n in (1, 3):
             print(f"realtime, {n} vehicle(s): firmware HIL period and jitter |period − median| (µs)")
             for r in realtime_jitter(n, args.seconds, tmp):

@@ -6,8 +6,8 @@ Keys, under ``<prefix>/`` (the fleet file's ``zenoh.prefix``, e.g. ``skyhook/<ru
     sim/truth            published, every tick; evaluation and metrics only
     sim/event            published, JSON, attach / release / break / fault / vehicle_dead / gs_lost ...
     sim/fault/<kind>     queryables: runtime faults (JSON payload), replied with {"ok": bool, "message": str}
-    gs/ack               subscribed: the ground station's acknowledgement of each tick (lockstep)
-    gs/alive             liveliness token of a ground station that takes part in lockstep
+    gs/alive             liveliness token of a ground station that takes part in lockstep (its ticks and acks go
+                         over the lockstep link, fleet.lockstep)
 Control-relevant publishers use blocking congestion control so nothing is dropped silently.
 """
 
@@ -16,12 +16,8 @@ from __future__ import annotations
 import json
 import queue
 import threading
-import time
-from collections.abc import Callable
 
 import zenoh
-
-from fleet.wire import decode_ack
 
 
 def session_config(listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
@@ -45,13 +41,10 @@ class WorldBus:
             key: self.session.declare_publisher(f"{self.prefix}/{key}", congestion_control=block)
             for key in ("mocap/frame", "sim/clock", "sim/truth", "sim/event")
         }
-        self._ack_seen = threading.Condition()
-        self.latest_ack = -1
         self.gs_present = threading.Event()
         self.gs_generation = 0  # incremented each time a ground station (re)registers
         self.fault_requests: queue.SimpleQueue = queue.SimpleQueue()
         self._subs = [
-            self.session.declare_subscriber(f"{self.prefix}/gs/ack", self._on_ack),
             self.session.liveliness().declare_subscriber(f"{self.prefix}/gs/alive", self._on_alive, history=True),
         ]
         self._queryable = self.session.declare_queryable(f"{self.prefix}/sim/fault/*", self._on_fault_query)
@@ -60,37 +53,12 @@ class WorldBus:
         self._pub[key].put(payload)
 
     # --- ground station -------------------------------------------------------------------------------------------
-    def _on_ack(self, sample) -> None:
-        try:
-            tick = decode_ack(bytes(sample.payload))
-        except Exception:
-            return
-        with self._ack_seen:
-            self.latest_ack = max(self.latest_ack, tick)
-            self._ack_seen.notify_all()
-
     def _on_alive(self, sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
             self.gs_generation += 1
             self.gs_present.set()
         else:
             self.gs_present.clear()
-            with self._ack_seen:
-                self._ack_seen.notify_all()
-
-    def wait_ack(self, tick: int, timeout: float, republish: Callable[[], None], every: float = 0.1) -> bool:
-        """Block until the ground station has acknowledged ``tick`` (True), it left, or ``timeout`` [s] passed."""
-        deadline = time.monotonic() + timeout
-        with self._ack_seen:
-            while self.latest_ack < tick:
-                if not self.gs_present.is_set():
-                    return False
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                if not self._ack_seen.wait(min(every, left)):
-                    republish()  # a clock message put before the subscriber matched may have been lost
-        return True
 
     # --- faults -----------------------------------------------------------------------------------------------------
     def _on_fault_query(self, query) -> None:

@@ -226,6 +226,18 @@ def cmd_down(args) -> int:
     return EXIT_OK if not left and not busy else EXIT_FAILED
 
 
+WORLD_STATS_STALE_S = 3.0  # world.json is rewritten every second while the world runs
+
+
+def _world_cell(view: dict | None) -> str:
+    """The world's view of one vehicle: dead (and why), or the share of recent steps its HIL reply came late."""
+    if view is None:
+        return ""
+    if not view["alive"]:
+        return f"DEAD ({view['dead_reason']})"
+    return f"ok, {100 * view['late_fraction_recent']:.1f} % late"
+
+
 def cmd_status(args) -> int:
     from fleet.probe import Probe
 
@@ -239,14 +251,21 @@ def cmd_status(args) -> int:
     try:
         while True:
             probe.poll(1.2)
-            world = info._json("world.json")
-            views = [v.as_dict() for v in probe.views.values()]
+            world, world_age = info.world()
+            world_vehicles = world.get("vehicles", {})
+            views = [{**v.as_dict(), "world": world_vehicles.get(v.name)} for v in probe.views.values()]
             obj = {
                 "event": "status",
                 "run": str(info.path),
                 "state": info.state.get("status"),
                 "real_time_factor": world.get("real_time_factor"),
                 "sim_time": world.get("sim_time"),
+                "world": {
+                    "stats_age_s": world_age,
+                    "stale": world_age is None or world_age > WORLD_STATS_STALE_S,
+                    "resyncs": world.get("resyncs"),
+                    "dead": world.get("dead", []),
+                },
                 "vehicles": views,
             }
             rows = [
@@ -257,13 +276,21 @@ def cmd_status(args) -> int:
                     "" if v["battery_pct"] is None else f"{v['battery_pct']}% {v['voltage']:.1f} V",
                     "" if v["position_enu"] is None else "{:.2f} {:.2f} {:.2f}".format(*v["position_enu"]),
                     f"{v['link_rate_hz']:.0f}/s" if v["heartbeat_age_s"] is not None else "no link",
+                    _world_cell(v["world"]),
                 ]
                 for v in views
             ]
-            text = _table(["vehicle", "mode", "armed", "battery", "position ENU [m]", "link"], rows)
+            text = _table(["vehicle", "mode", "armed", "battery", "position ENU [m]", "link", "world"], rows)
+            stale = (
+                "  world: no statistics yet"
+                if world_age is None
+                else f"  world statistics {world_age:.0f} s old"
+                if obj["world"]["stale"]
+                else ""
+            )
             text = (
                 f"{info.name}  [{obj['state']}]  sim {obj['sim_time']} s  real-time factor "
-                f"{obj['real_time_factor']}\n{text}"
+                f"{obj['real_time_factor']}{stale}\n{text}"
             )
             if args.watch and not args.json:
                 print("\x1b[2J\x1b[H", end="")
@@ -373,6 +400,7 @@ def cmd_campaign(args) -> int:
 def cmd_world(args) -> int:
     from fleet.bus import WorldBus
     from fleet.fleet_file import load_resolved
+    from fleet.lockstep import WorldLockstepLink
     from fleet.world import World
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s world %(levelname)s %(message)s")
@@ -390,11 +418,19 @@ def cmd_world(args) -> int:
     except Exception as exc:
         print(f"fleet world: cannot open zenoh on {cfg.zenoh.endpoint}: {exc}", file=sys.stderr)
         return EXIT_INFRA
+    realtime = (args.clock or cfg.clock) == "realtime"
+    try:
+        link = None if bus is None or realtime else WorldLockstepLink(cfg.zenoh.endpoint)
+    except OSError as exc:
+        bus.close()
+        print(f"fleet world: cannot open the lockstep link on {cfg.zenoh.endpoint}: {exc}", file=sys.stderr)
+        return EXIT_INFRA
     try:
         world = World(
             cfg,
             bus,
-            realtime=None if args.clock is None else args.clock == "realtime",
+            realtime=realtime,
+            link=link,
             truth_log=Path(args.truth_log) if args.truth_log else None,
             stats_file=Path(args.stats_file) if args.stats_file else None,
         )

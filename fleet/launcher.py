@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -39,13 +40,44 @@ class KernelCompileError(RuntimeError):
 
 
 def compile_firmware_kernels() -> None:
-    """Fill numba's cache with every firmware kernel before any firmware starts (~1 s when already cached).
+    """Fill numba's cache with every firmware kernel before any firmware starts.
 
     Firmwares started on a cold cache would each compile for a minute, all at once; a lockstep world waiting for
-    them, and a ground station waiting for the world, would then time out (seen with three vehicles)."""
+    them, and a ground station waiting for the world, would then time out (seen with three vehicles). A stamp of
+    the kernels' sources next to the cache skips the ~2 s check when nothing changed since the last warm-up."""
+    stamp, key = _warm_up_stamp()
+    try:
+        if stamp.read_text() == key:
+            return
+    except OSError:
+        pass
     res = subprocess.run([_bin("vehicle-fw"), "--compile-only"], capture_output=True, text=True)
     if res.returncode != 0:
         raise KernelCompileError(res.stdout + res.stderr)
+    try:
+        stamp.write_text(key)
+    except OSError:
+        pass  # a read-only cache: the warm-up simply runs every time
+
+
+def _warm_up_stamp() -> tuple[Path, str]:
+    """Where the warm-up stamp lives (numba's cache directory for vehicle_fw) and what it must hold now: the Python
+    and numba versions and the size and modification time of every source the compiled firmware step is built from."""
+    import importlib.metadata
+    import importlib.util
+
+    parts = [sys.version, importlib.metadata.version("numba")]
+    folders = {
+        p: Path(importlib.util.find_spec(p).submodule_search_locations[0])
+        for p in ("vehicle_fw", "dynamics", "interfaces")
+    }
+    for folder in folders.values():
+        for source in sorted(folder.glob("*.py")):
+            st = source.stat()
+            parts.append(f"{source}:{st.st_size}:{st.st_mtime_ns}")
+    cache = os.environ.get("NUMBA_CACHE_DIR")
+    where = Path(cache) if cache else folders["vehicle_fw"] / "__pycache__"
+    return where / "skyhook-warm-up.stamp", "\n".join(parts)
 
 
 def _bin(name: str) -> str:
@@ -255,16 +287,12 @@ class FleetRun:
         offset = json.loads((run_dir / "ports.json").read_text()).get("offset", 0)
         return cls.prepare(cfg, run_dir, args, offset)
 
-    def start(self, cpus: set[int] | None = None) -> None:
-        """Compile the firmware kernels if needed, then start every child; with ``cpus``, confine them to those CPUs
-        (see :func:`simulation_cpus`). Raises KernelCompileError (nothing started) if the kernels do not compile."""
+    def start(self) -> None:
+        """Compile the firmware kernels if needed, then start every child. Raises KernelCompileError (nothing
+        started) if the kernels do not compile. Nothing is pinned to a CPU: the world and the firmwares schedule
+        themselves (interfaces.scheduling)."""
         compile_firmware_kernels()
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-        def confine() -> None:
-            if cpus:
-                os.sched_setaffinity(0, cpus)
-
         for child in self.children:
             log = open(child.log, "ab")  # noqa: SIM115 (owned by the child process)
             child.proc = subprocess.Popen(
@@ -273,7 +301,6 @@ class FleetRun:
                 stderr=subprocess.STDOUT,
                 env=env,
                 start_new_session=True,
-                preexec_fn=confine,
             )
             log.close()
         self.write_pids()
@@ -308,24 +335,6 @@ class FleetRun:
 
     def child(self, name: str) -> Child:
         return next(c for c in self.children if c.name == name)
-
-
-def simulation_cpus(n_vehicles: int, lockstep: bool) -> set[int] | None:
-    """The CPUs a lockstep world and its firmwares are confined to: the first one, while it can carry them.
-
-    Each 800 Hz step passes a HIL_SENSOR and its reply between the world and every firmware. On this project's
-    2-vCPU virtual machines waking a process on the other vCPU costs far more than the step's work (an idle vCPU
-    must be woken by the host), so a lockstep lab runs faster packed on one vCPU (benchmarks/bench_fleet.py:
-    3 vehicles 1.15× real time packed against 0.92× spread) and leaves the other to the ground station. In real
-    time, where a late reply costs a reused command rather than waiting, spreading gives fewer late steps, so
-    nothing is pinned; nor beyond 4 vehicles. ``SKYHOOK_CPUS=all`` disables the packing.
-    """
-    if not lockstep or os.environ.get("SKYHOOK_CPUS") == "all":
-        return None
-    available = sorted(os.sched_getaffinity(0))
-    if len(available) < 2 or n_vehicles > 4:
-        return None
-    return {available[0]}
 
 
 def _signal_group(pid: int, sig: int) -> None:
@@ -374,18 +383,23 @@ class Supervisor:
     def request_stop(self, *_args) -> None:
         self._stop = True
 
-    def start_and_wait(self, timeout: float, world_up: bool = True) -> bool:
+    def start_and_wait(
+        self, timeout: float, world_up: bool = True, on_started: Callable[[], None] | None = None
+    ) -> bool:
         """Start the run; True once every vehicle sends heartbeats and (``world_up``) the world has them all. A
-        world told to wait for a ground station reports its vehicles only when one joins: pass False then."""
+        world told to wait for a ground station reports its vehicles only when one joins: pass False then.
+        ``on_started`` is called once every process has been started, before the wait."""
         from fleet.probe import Probe
 
         run = self.run
         write_state(run.run_dir, "starting")
         try:
-            run.start(simulation_cpus(len(run.cfg.vehicles), run.cfg.clock == "lockstep"))
+            run.start()
         except KernelCompileError as exc:
             self._fail("vehicle-fw", None, str(exc), "could not compile its kernels")
             return False
+        if on_started is not None:
+            on_started()
         probe = Probe(
             [
                 (v.name, run.cfg.ports(i)["sysid"], (v.mavlink.host, run.cfg.ports(i)["mav_port"]))

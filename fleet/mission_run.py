@@ -79,59 +79,70 @@ def run_mission(
           f"seed {cfg.seed}, run {run_dir}"})  # fmt: skip
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    cmd = [launcher._bin("groundstation"), "run", str(mission_path), "--fleet", str(run_dir / "fleet.json"),
+           "--run-dir", str(run_dir), "--truth-log", str(truth)]  # fmt: skip
+    if controller is not None:
+        cmd += ["--controller", controller]
+    if as_json:
+        cmd.append("--json")
+    flight: list[_GroundStation] = []
     try:
-        if not supervisor.start_and_wait(60.0, world_up=False):
+        # The ground station starts with the fleet rather than after it: its ~2 s of imports overlap the world's
+        # and the firmwares' start-up, and it waits for their heartbeats and the world's first tick itself.
+        if not supervisor.start_and_wait(
+            60.0, world_up=False, on_started=lambda: flight.append(_GroundStation(cmd, run_dir, quiet))
+        ):
             return EXIT_INFRA, run_dir
-        cmd = [launcher._bin("groundstation"), "run", str(mission_path), "--fleet", str(run_dir / "fleet.json"),
-               "--run-dir", str(run_dir), "--truth-log", str(truth)]  # fmt: skip
-        if controller is not None:
-            cmd += ["--controller", controller]
-        if as_json:
-            cmd.append("--json")
-        return _fly(cmd, run, run_dir, stop, emit, quiet), run_dir
+        return _fly(flight[0], run, stop, emit), run_dir
     finally:
+        for gs in flight:
+            gs.close()
         supervisor.stop()
         for s, handler in previous.items():
             signal.signal(s, handler)
 
 
-def _fly(cmd: list[str], run: launcher.FleetRun, run_dir: Path, stop: threading.Event, emit, quiet: bool) -> int:
-    log = (run_dir / "groundstation.log").open("w")
-    gs = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+class _GroundStation:
+    """The `groundstation run` process of a mission, its output relayed to groundstation.log (and stdout)."""
 
-    def relay() -> None:
-        for line in gs.stdout:
-            log.write(line)
-            log.flush()
-            if not quiet:
+    def __init__(self, cmd: list[str], run_dir: Path, quiet: bool):
+        self._log = (run_dir / "groundstation.log").open("w")
+        self._quiet = quiet
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True)  # fmt: skip
+        self.reader = threading.Thread(target=self._relay, daemon=True)
+        self.reader.start()
+
+    def _relay(self) -> None:
+        for line in self.proc.stdout:
+            self._log.write(line)
+            self._log.flush()
+            if not self._quiet:
                 sys.stdout.write(line)
                 sys.stdout.flush()
 
-    reader = threading.Thread(target=relay, daemon=True)
-    reader.start()
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.reader.join(5.0)
+        self._log.close()
+
+
+def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, emit) -> int:
+    gs = flight.proc
     reported: set[str] = set()
-    try:
-        while gs.poll() is None:
-            if stop.wait(0.25):
-                emit(
-                    {
-                        "event": "interrupted",
-                        "text": "fleet run: interrupted; stopping the ground station and the fleet",
-                    }
-                )
-                gs.terminate()
-                gs.wait(10)
-                return EXIT_FAILED
-            for child in run.children:
-                if child.name not in reported and child.proc is not None and child.proc.poll() is not None:
-                    reported.add(child.name)
-                    emit({"event": "process_died", "process": child.name, "exit_code": child.proc.returncode,
-                          "text": f"fleet run: {child.name} exited with code {child.proc.returncode}",
-                          "log_tail": child.tail()})  # fmt: skip
-        reader.join(5.0)
-        return gs.returncode
-    finally:
-        if gs.poll() is None:
-            gs.kill()
-            gs.wait()
-        log.close()
+    while gs.poll() is None:
+        if stop.wait(0.25):
+            emit({"event": "interrupted", "text": "fleet run: interrupted; stopping the ground station and the fleet"})
+            gs.terminate()
+            gs.wait(10)
+            return EXIT_FAILED
+        for child in run.children:
+            if child.name not in reported and child.proc is not None and child.proc.poll() is not None:
+                reported.add(child.name)
+                emit({"event": "process_died", "process": child.name, "exit_code": child.proc.returncode,
+                      "text": f"fleet run: {child.name} exited with code {child.proc.returncode}",
+                      "log_tail": child.tail()})  # fmt: skip
+    flight.reader.join(5.0)
+    return gs.returncode

@@ -15,6 +15,7 @@ import math
 from collections import deque
 
 import numpy as np
+from numba import njit
 
 from fleet.config import Mocap
 from fleet.wire import MocapFrame
@@ -77,20 +78,22 @@ class MocapEmulator:
         return _pop_due(self.forwarding, t)
 
 
-def _rotate(q: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """q ⊗ exp(φ) for stacks of unit quaternions (k, 4) and body-frame rotation vectors (k, 3), vectorised."""
-    angle = np.linalg.norm(phi, axis=1)
-    half = 0.5 * angle
-    # sin(θ/2)/θ → 1/2 as θ → 0
-    s = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
-    w2, v2 = np.cos(half), phi * s[:, None]
-    w1, v1 = q[:, 0], q[:, 1:]
-    w = w1 * w2 - np.einsum("ij,ij->i", v1, v2)
-    a, b = v1.T, v2.T  # cross product by components: np.cross costs ~45 µs per call
-    cross = np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]], axis=1)
-    v = w1[:, None] * v2 + w2[:, None] * v1 + cross
-    out = np.column_stack([w, v])
-    return out / np.linalg.norm(out, axis=1, keepdims=True)
+@njit(cache=True)
+def _rotate(q, phi):
+    """q ⊗ exp(φ) for stacks of unit quaternions (k, 4) and body-frame rotation vectors (k, 3), normalised."""
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        angle = math.sqrt(phi[i, 0] ** 2 + phi[i, 1] ** 2 + phi[i, 2] ** 2)
+        s = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5  # sin(θ/2)/θ → 1/2 as θ → 0
+        w2, x2, y2, z2 = math.cos(0.5 * angle), phi[i, 0] * s, phi[i, 1] * s, phi[i, 2] * s
+        w1, x1, y1, z1 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+        x = w1 * x2 + w2 * x1 + y1 * z2 - z1 * y2
+        y = w1 * y2 + w2 * y1 + z1 * x2 - x1 * z2
+        z = w1 * z2 + w2 * z1 + x1 * y2 - y1 * x2
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w / n, x / n, y / n, z / n
+    return out
 
 
 def _pop_due(queue: deque, t: float) -> list[MocapFrame]:

@@ -68,6 +68,36 @@ def rotor_wrenches(speed, command, alive, max_speed, decay, kf, efficiency, allo
             xfrc[b, 3 + r] = xmat[b, 3 * r] * w[1] + xmat[b, 3 * r + 1] * w[2] + xmat[b, 3 * r + 2] * w[3]
 
 
+_LIMIT_TENDON = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON)
+_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+
+
+@njit(cache=True)
+def tendon_tensions(efc_type, efc_id, efc_force, nefc, vehicle_of_tendon, out):
+    """Each vehicle's cable tension [N] (out, zeroed first) from the active tendon-limit rows of MuJoCo's
+    constraint solver; ``vehicle_of_tendon`` maps a tendon id to its vehicle (−1 for other tendons)."""
+    out[:] = 0.0
+    for r in range(nefc):
+        if efc_type[r] == _LIMIT_TENDON:
+            i = vehicle_of_tendon[efc_id[r]]
+            if i >= 0:
+                out[i] += abs(efc_force[r])
+
+
+@njit(cache=True)
+def weld_force(efc_type, efc_id, efc_force, nefc, weld):
+    """The force on body 1 of weld equality ``weld`` [N]: its first three constraint rows (zeros if inactive)."""
+    out = np.zeros(3)
+    k = 0
+    for r in range(nefc):
+        if efc_type[r] == _EQUALITY and efc_id[r] == weld:
+            out[k] = efc_force[r]
+            k += 1
+            if k == 3:
+                return out, True
+    return out, False
+
+
 class LabPhysics:
     def __init__(self, cfg: FleetConfig, substeps: int = 1, seed: int | None = None):
         self.cfg = cfg
@@ -85,6 +115,8 @@ class LabPhysics:
         self.added_body = np.array([m.body(nm.added).id for nm in self.names])
         self.magnet_geom = np.array([m.geom(nm.magnet).id for nm in self.names])
         self.tendon = np.array([m.tendon(nm.cable).id for nm in self.names])
+        self._vehicle_of_tendon = np.full(max(m.ntendon, 1), -1, dtype=np.int64)
+        self._vehicle_of_tendon[self.tendon] = np.arange(n)
         self.cable_length = np.array([v.cable.length for v in cfg.vehicles])
         self.capacity = np.array([v.gripper.capacity for v in cfg.vehicles])
         gyro = [m.sensor(f"{nm.vehicle}_gyro") for nm in self.names]
@@ -249,10 +281,9 @@ class LabPhysics:
         if att is None:
             return 0.0
         d = self.data
-        rows = np.flatnonzero((d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (d.efc_id == att.weld))
-        if rows.size < 3:
+        force_on_gripper, found = weld_force(d.efc_type, d.efc_id, d.efc_force, d.nefc, att.weld)
+        if not found:
             return 0.0
-        force_on_gripper = d.efc_force[rows[:3]]
         normal = d.xmat[self.payload_body[att.payload]].reshape(3, 3)[:, 2]
         return max(0.0, -float(force_on_gripper @ normal))
 
@@ -288,11 +319,7 @@ class LabPhysics:
         """Tension [N] in each vehicle's cable (0 while slack)."""
         d = self.data
         out = np.zeros(self.n)
-        rows = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON)
-        for r in rows:
-            k = np.flatnonzero(self.tendon == d.efc_id[r])
-            if k.size:
-                out[k[0]] += abs(float(d.efc_force[r]))
+        tendon_tensions(d.efc_type, d.efc_id, d.efc_force, d.nefc, self._vehicle_of_tendon, out)
         return out
 
     def hover_command(self, i: int, extra_mass: float = 0.0) -> float:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +46,15 @@ class RunInfo:
             return json.loads((self.path / name).read_text())
         except (OSError, ValueError):
             return {}
+
+    def world(self) -> tuple[dict, float | None]:
+        """The world's last statistics (`world.json`, rewritten every second while it runs) and their age in s of
+        wall time; ({}, None) before the first write."""
+        try:
+            age = time.time() - (self.path / "world.json").stat().st_mtime
+        except OSError:
+            return {}, None
+        return self._json("world.json"), round(age, 1)
 
     @property
     def pids(self) -> dict:

@@ -6,7 +6,6 @@
     sim/clock     b"SKCK" u64 tick, i64 time_us, u8 mode (0 lockstep, 1 realtime), u64 mocap_frames: how many
                   mocap frames have been published before this clock message (so a ground station knows when it
                   has every frame of the tick: zenoh may deliver different keys on different threads)
-    gs/ack        b"SKAK" u64 tick
     sim/truth     b"SKTR" u16 version=1, u16 n_bodies, u16 n_vehicles, u16 0, u64 tick, i64 time_us, then
                   bodies: u8 name_len, name, 3 × f64 position, 4 × f64 quaternion, 3 × f64 velocity [m/s, world],
                           3 × f64 angular velocity [rad/s, body];
@@ -14,7 +13,7 @@
                           tension [N], u8 magnet on, u8 alive, u8 payload_len, payload name held ("" if none)
     sim/event     JSON: {"t": s, "kind": str, "vehicle": str | null, ...details}
 
-The ground station implements its own decoders of mocap/frame, sim/clock and gs/ack from this documentation (it
+The ground station implements its own decoders of mocap/frame and sim/clock from this documentation (it
 may not import fleet); tests check the two sides against each other.
 """
 
@@ -26,11 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MOCAP_MAGIC, CLOCK_MAGIC, ACK_MAGIC, TRUTH_MAGIC = b"SKMF", b"SKCK", b"SKAK", b"SKTR"
+MOCAP_MAGIC, CLOCK_MAGIC, TRUTH_MAGIC = b"SKMF", b"SKCK", b"SKTR"
 _MOCAP_HEAD = struct.Struct("<4sHHQq")
 _BODY = struct.Struct("<B7d")
 _CLOCK = struct.Struct("<4sQqBQ")
-_ACK = struct.Struct("<4sQ")
 _TRUTH_HEAD = struct.Struct("<4sHHHHQq")
 _TRUTH_BODY = struct.Struct("<13d")
 _TRUTH_VEHICLE = struct.Struct("<6dBB")
@@ -88,17 +86,6 @@ def decode_clock(buf: bytes) -> Clock:
     return Clock(tick, time_us * 1e-6, mode == 0, frames)
 
 
-def encode_ack(tick: int) -> bytes:
-    return _ACK.pack(ACK_MAGIC, tick)
-
-
-def decode_ack(buf: bytes) -> int:
-    magic, tick = _ACK.unpack(buf)
-    if magic != ACK_MAGIC:
-        raise ValueError("not a Skyhook ack")
-    return tick
-
-
 @dataclass
 class Truth:
     tick: int
@@ -117,24 +104,45 @@ class Truth:
     holding: list[str]  # payload held by each vehicle, "" if none
 
 
+class TruthEncoder:
+    """Truth frames for a fixed set of bodies and vehicles: the names are laid out once, each frame only writes
+    the numbers into that layout (the world sends one every 5 ms tick)."""
+
+    def __init__(self, bodies: list[str], vehicles: list[str]):
+        self.bodies, self.vehicles = list(bodies), list(vehicles)
+        layout, self._offsets = bytearray(_TRUTH_HEAD.size), []
+        for name in bodies:
+            raw = name.encode()
+            layout += bytes([len(raw)]) + raw
+            self._offsets.append(len(layout))
+            layout += bytes(_TRUTH_BODY.size)
+        self._bodies = bytes(layout[_TRUTH_HEAD.size :])
+        self._names = [bytes([len(raw)]) + raw for raw in (v.encode() for v in vehicles)]
+
+    def encode(
+        self, tick: int, time_us: int, body_values: np.ndarray, thrusts: np.ndarray, cable_lengths: np.ndarray,
+        tensions: np.ndarray, magnet_on: np.ndarray, alive: np.ndarray, holding: list[str],
+    ) -> bytes:  # fmt: skip
+        """One frame; ``body_values`` (b, 13): position, quaternion, velocity (world), angular velocity (body)."""
+        head = _TRUTH_HEAD.pack(TRUTH_MAGIC, 1, len(self.bodies), len(self.vehicles), 0, tick, time_us)
+        out = bytearray(head + self._bodies)
+        raw = np.ascontiguousarray(body_values, dtype="<f8")
+        with memoryview(out) as view:
+            for k, off in enumerate(self._offsets):
+                view[off : off + _TRUTH_BODY.size] = raw[k].tobytes()
+        for i, name in enumerate(self._names):
+            held = holding[i].encode()
+            out += name + _TRUTH_VEHICLE.pack(
+                *thrusts[i], cable_lengths[i], tensions[i], bool(magnet_on[i]), bool(alive[i])
+            ) + bytes([len(held)]) + held  # fmt: skip
+        return bytes(out)
+
+
 def encode_truth(t: Truth) -> bytes:
-    parts = [_TRUTH_HEAD.pack(TRUTH_MAGIC, 1, len(t.bodies), len(t.vehicles), 0, t.tick, round(t.time * 1e6))]
-    for k, name in enumerate(t.bodies):
-        raw = name.encode()
-        values = (*t.positions[k], *t.quaternions[k], *t.velocities[k], *t.angular_velocities[k])
-        parts.append(bytes([len(raw)]) + raw + _TRUTH_BODY.pack(*values))
-    for i, name in enumerate(t.vehicles):
-        raw, held = name.encode(), t.holding[i].encode()
-        parts.append(
-            bytes([len(raw)])
-            + raw
-            + _TRUTH_VEHICLE.pack(
-                *t.thrusts[i], t.cable_lengths[i], t.tensions[i], bool(t.magnet_on[i]), bool(t.alive[i])
-            )
-            + bytes([len(held)])
-            + held
-        )
-    return b"".join(parts)
+    values = np.concatenate([t.positions, t.quaternions, t.velocities, t.angular_velocities], axis=1)
+    return TruthEncoder(t.bodies, t.vehicles).encode(
+        t.tick, round(t.time * 1e6), values, t.thrusts, t.cable_lengths, t.tensions, t.magnet_on, t.alive, t.holding
+    )
 
 
 def decode_truth(buf: bytes) -> Truth:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import signal
 import struct
 import time
@@ -42,9 +43,10 @@ from fleet.bus import WorldBus
 from fleet.config import FleetConfig
 from fleet.faults import FaultEngine
 from fleet.hil import HilLinks
+from fleet.lockstep import WorldLockstepLink
 from fleet.mocap import MocapEmulator
 from fleet.physics import FIRMWARE_STEP, Event, LabPhysics
-from interfaces import scheduling
+from interfaces import lockstep, scheduling
 
 log = logging.getLogger("fleet.world")
 
@@ -55,12 +57,48 @@ STATS_PERIOD = 1.0  # s of wall time between stats-file writes
 RESYNC_AFTER = 0.02  # s behind the real-time schedule before the world gives up catching up (16 steps)
 
 
+# Where a step's wall time goes (µs percentiles in the stats file): waiting for the ground station's ack (once per
+# tick, lockstep), faults + mocap + IMU + HIL_SENSORs out, the physics, the firmwares' replies; and a whole tick
+# (its four steps and the publication, without the wait for the ground station).
+GS_WAIT, SENSORS, PHYSICS, REPLIES, TRUTH, PUBLISH, TICK = (
+    "gs_wait", "sensors", "physics", "replies", "truth", "publish", "tick"
+)  # fmt: skip
+ACK_TO_CLOCK = "ack_to_clock"
+PHASES = (GS_WAIT, SENSORS, PHYSICS, REPLIES, TRUTH, PUBLISH, TICK, ACK_TO_CLOCK)
+
+
+class PhaseTimes:
+    """The last RING durations of each phase of the loop [s], for p50/p99 [µs]."""
+
+    RING = 10_000
+
+    def __init__(self, phases: tuple[str, ...]):
+        self._rings = {p: np.zeros(self.RING) for p in phases}
+        self._count = dict.fromkeys(phases, 0)
+
+    def add(self, phase: str, seconds: float) -> None:
+        n = self._count[phase]
+        self._rings[phase][n % self.RING] = seconds
+        self._count[phase] = n + 1
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        out = {}
+        for phase, ring in self._rings.items():
+            a = ring[: min(self._count[phase], self.RING)] * 1e6
+            if a.size:  # a phase that never ran (gs_wait in real time) has no percentiles
+                out[phase] = {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "mean": float(a.mean())}
+            else:
+                out[phase] = {}
+        return out
+
+
 class World:
     def __init__(
         self,
         cfg: FleetConfig,
         bus: WorldBus | None = None,
         realtime: bool | None = None,
+        link: WorldLockstepLink | None = None,
         truth_log: Path | None = None,
         stats_file: Path | None = None,
         substeps: int = 1,
@@ -74,6 +112,7 @@ class World:
         self.tracked_bodies = np.array([self.physics.model.body(n).id for n in tracked])
         self.faults = FaultEngine(self.physics, self.mocap, list(cfg.world.faults), self.rng)
         self.bus = bus
+        self.link = link  # the lockstep link to a ground station (lockstep with zenoh only)
         self.hil = HilLinks(
             [v.name for v in cfg.vehicles],
             [cfg.ports(i)["sysid"] for i in range(len(cfg.vehicles))],
@@ -82,6 +121,8 @@ class World:
         self._vehicle_index = {v.name: i for i, v in enumerate(cfg.vehicles)}
         self.truth_names = cfg.body_names()
         self.truth_bodies = np.array([self.physics.model.body(n).id for n in self.truth_names])
+        self._truth = wire.TruthEncoder(self.truth_names, [v.name for v in cfg.vehicles])
+        self._payload_names = [p.name for p in cfg.world.payloads]
         self.truth_file = open(truth_log, "wb") if truth_log else None  # noqa: SIM115 (closed in close())
         self.stats_file = stats_file
         self.tick = 0
@@ -90,9 +131,11 @@ class World:
         self._gs_expected_from: int | None = None  # first tick the registered ground station must acknowledge
         self._gs_generation = 0
         self._mocap_published = 0
-        self._last_clock = b""
-        self._step_compute: list[float] = []
+        self._last_tick = b""
+        self.timing = PhaseTimes(PHASES)
         self.resyncs = 0  # real time: schedules restarted after the world fell behind
+        self.dead_reasons: dict[str, str] = {}
+        self._stats_mark = (0, np.zeros(len(cfg.vehicles), dtype=np.int64))  # steps, late steps at the last write
         self._wall_start = time.monotonic()
         self._sim_start = 0.0
         self._step_deadline = 0.0
@@ -129,8 +172,7 @@ class World:
         """Step until stopped (or for ``duration`` simulated seconds)."""
         signal.signal(signal.SIGINT, self.request_stop)
         signal.signal(signal.SIGTERM, self.request_stop)
-        if self.realtime:
-            scheduling.realtime(scheduling.WORLD_PRIORITY, log)
+        scheduling.realtime(scheduling.WORLD_PRIORITY, log)
         self.wait_for_vehicles(connect_timeout)
         if wait_for_gs > 0 and not self.realtime and not self.wait_for_ground_station(wait_for_gs):
             log.warning("no ground station registered within %.0f s; stepping without one", wait_for_gs)
@@ -150,6 +192,9 @@ class World:
             self.truth_file.close()
             self.truth_file = None
         self.hil.close()
+        if self.link:
+            self.link.close()
+            self.link = None
         if self.bus:
             self.bus.close()
             self.bus = None
@@ -158,19 +203,36 @@ class World:
     def run_tick(self) -> None:
         k = self.tick
         if not self.realtime:
+            start = time.perf_counter()
             self._sync_ground_station(k)
+            self._acked_at = time.perf_counter()
+            self.timing.add(GS_WAIT, self._acked_at - start)
+        tick_start = time.perf_counter()
         self._take_fault_requests()
         for j in range(TICK_STEPS):
             if j == 0:
-                # The tick's state at t_k, captured before the step and published after it, once the firmwares
-                # have answered (and sent their telemetry) at this I/O point.
+                # The clock goes out as soon as the firmwares have answered this I/O point (and sent their
+                # telemetry), before the truth is encoded and the physics integrates the step, so the ground
+                # station starts tick k as early as it can.
                 waiting, t_k = self._begin_step(sync=not self.realtime), self.physics.time
-                truth, frames = self.truth(k), self.mocap.due(t_k)
-                self._finish_step(waiting)
-                self._publish_tick(k, t_k, truth, frames)
+                commands, magnets = self.hil.commands.copy(), self.hil.magnet.copy()  # they answered the last step
+                self._collect_replies(waiting)
+                start = time.perf_counter()
+                self._publish_tick(k, t_k, self.mocap.due(t_k))
+                self.timing.add(PUBLISH, time.perf_counter() - start)
+                if self._gs_expected_from is not None and not self.realtime:
+                    self.timing.add(ACK_TO_CLOCK, time.perf_counter() - self._acked_at)
+                start = time.perf_counter()
+                truth = self.encoded_truth(k)  # the state at t_k: nothing has moved since the I/O point began
+                self.timing.add(TRUTH, time.perf_counter() - start)
+                self._integrate(commands, magnets)
+                self._publish_truth(truth)
             else:
-                self._finish_step(self._begin_step(sync=False))
+                waiting = self._begin_step(sync=False)
+                self._integrate(self.hil.commands, self.hil.magnet)
+                self._collect_replies(waiting)
         self.tick += 1
+        self.timing.add(TICK, time.perf_counter() - tick_start)
         if time.monotonic() >= self._next_stats:
             self._write_stats()
 
@@ -187,8 +249,8 @@ class World:
             self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": "token gone"}))
         if self._gs_expected_from is None or k - 1 < self._gs_expected_from:
             return
-        last_clock = self._last_clock
-        if not bus.wait_ack(k - 1, ACK_TIMEOUT, lambda: bus.publish("sim/clock", last_clock)):
+        link, last = self.link, self._last_tick
+        if link is None or not link.wait_ack(k - 1, ACK_TIMEOUT, bus.gs_present.is_set, lambda: link.send(last)):
             if bus.gs_present.is_set():
                 reason = f"no ack for {ACK_TIMEOUT:.0f} s"
                 bus.gs_present.clear()
@@ -208,24 +270,33 @@ class World:
                 return
             answer.put(self.faults.request(kind, spec, self.physics.time))
 
-    def _publish_tick(self, k: int, t_k: float, truth: wire.Truth, frames: list[wire.MocapFrame]) -> None:
-        encoded_truth = wire.encode_truth(truth)
+    def _publish_tick(self, k: int, t_k: float, frames: list[wire.MocapFrame]) -> None:
+        """Tick k to the lockstep ground station (the lockstep link) and to everyone else (zenoh)."""
+        self._mocap_published += len(frames)
+        clock = wire.encode_clock(k, t_k, not self.realtime, self._mocap_published)
+        encoded = [wire.encode_mocap(frame) for frame in frames]
+        if self.link is not None:
+            self._last_tick = lockstep.encode_tick(clock, encoded)
+            self.link.send(self._last_tick)
+        if self.bus:
+            for frame in encoded:
+                self.bus.publish("mocap/frame", frame)
+            self.bus.publish("sim/clock", clock)
+
+    def _publish_truth(self, encoded_truth: bytes) -> None:
         if self.truth_file:
             self.truth_file.write(struct.pack("<I", len(encoded_truth)) + encoded_truth)
-        self._mocap_published += len(frames)
-        self._last_clock = wire.encode_clock(k, t_k, not self.realtime, self._mocap_published)
         if self.bus:
-            for frame in frames:
-                self.bus.publish("mocap/frame", wire.encode_mocap(frame))
             self.bus.publish("sim/truth", encoded_truth)
-            self.bus.publish("sim/clock", self._last_clock)
 
     # --- one firmware step -------------------------------------------------------------------------------------------
     def step(self, sync: bool = False) -> None:
-        """One firmware period: sensors out, motor commands in, physics."""
-        self._finish_step(self._begin_step(sync))
+        """One firmware period: sensors out, physics, motor commands in."""
+        waiting = self._begin_step(sync)
+        self._integrate(self.hil.commands, self.hil.magnet)
+        self._collect_replies(waiting)
 
-    def _begin_step(self, sync: bool) -> list[int]:
+    def _begin_step(self, sync: bool) -> np.ndarray:
         ph = self.physics
         t, t_us = ph.time, ph.time_us
         if self.realtime:
@@ -243,26 +314,30 @@ class World:
             self._step_deadline = target + 1.5 * FIRMWARE_STEP
             if ahead > 0:
                 time.sleep(ahead)
+        start = time.perf_counter()
         for ev in self.faults.update(t, FIRMWARE_STEP):
             self._emit(ev)
         self._mocap(t)
         gyro, acc = ph.imu()
         self._pending_t_us = t_us
-        return self.hil.send_sensors(t_us, gyro, acc, sync)
+        sent = self.hil.send_sensors(t_us, gyro, acc, sync)
+        self.timing.add(SENSORS, time.perf_counter() - start)
+        return sent
 
-    def _finish_step(self, waiting: np.ndarray) -> None:
-        """Integrate the step with the commands the firmwares gave for the previous one, while they compute this
-        one's (one step, 1.25 ms, of actuation latency; the work of world and firmwares overlaps), then collect
-        their answers."""
+    def _integrate(self, commands: np.ndarray, magnets: np.ndarray) -> None:
+        """Integrate the step with the commands the firmwares gave for the previous one (one step, 1.25 ms, of
+        actuation latency; the world integrates while the firmwares compute this step's)."""
         ph = self.physics
-        ph.set_commands(self.hil.commands, self.hil.magnet)
+        ph.set_commands(commands, magnets)
         start = time.perf_counter()
         for ev in ph.step():
             self._emit(ev)
-        self._step_compute.append(time.perf_counter() - start)
-        if len(self._step_compute) > 20000:
-            del self._step_compute[:10000]
+        self.timing.add(PHYSICS, time.perf_counter() - start)
+
+    def _collect_replies(self, waiting: np.ndarray) -> None:
+        start = time.perf_counter()
         self._collect(waiting, self._pending_t_us)
+        self.timing.add(REPLIES, time.perf_counter() - start)
 
     def _mocap(self, t: float) -> None:
         if self.mocap.is_due(t):
@@ -317,6 +392,7 @@ class World:
         self.hil.dead[i] = True
         self.physics.kill(i)
         name = self.hil.names[i]
+        self.dead_reasons[name] = why
         self._emit(Event(self.physics.time, "vehicle_dead", name, {"reason": why}))
         log.error("vehicle %s declared dead: %s", name, why)
 
@@ -330,51 +406,67 @@ class World:
             self.bus.publish("sim/event", wire.encode_event(payload))
 
     # --- state out ---------------------------------------------------------------------------------------------------
-    def truth(self, tick: int) -> wire.Truth:
+    def encoded_truth(self, tick: int) -> bytes:
+        """The sim/truth frame of now (docs/interfaces.md): every body's pose and velocities, every vehicle's rotor
+        thrusts, cable length and tension, magnet, alive and payload held."""
         ph = self.physics
         d = ph.data
         b = self.truth_bodies
         vel, ang = ph.body_velocities(b)
+        values = np.concatenate([d.xpos[b], d.xquat[b], vel, ang], axis=1)
         thrusts = ph.kf[:, None] * ph.speed * ph.speed * ph.efficiency
-        holding = [self.cfg.world.payloads[a.payload].name if a else "" for a in ph.attached]
-        return wire.Truth(
-            tick,
-            ph.time,
-            self.truth_names,
-            d.xpos[b].copy(),
-            d.xquat[b].copy(),
-            vel,
-            ang,
-            [v.name for v in self.cfg.vehicles],
-            thrusts,
-            ph.cable_lengths(),
-            ph.cable_tensions(),
-            ph.magnet_on.copy(),
-            ph.alive.copy(),
+        holding = [self._payload_names[a.payload] if a else "" for a in ph.attached]
+        return self._truth.encode(
+            tick, ph.time_us, values, thrusts, ph.cable_lengths(), ph.cable_tensions(), ph.magnet_on, ph.alive,
             holding,
-        )
+        )  # fmt: skip
 
     def stats(self) -> dict:
         wall = time.monotonic() - self._wall_start
         sim = self.physics.time - self._sim_start
-        c = np.array(self._step_compute[-10000:]) * 1e6 if self._step_compute else np.zeros(1)
+        phases = self.timing.summary()
         return {
             "sim_time": round(self.physics.time, 6),
             "wall_time": round(wall, 3),
             "real_time_factor": round(sim / wall, 3) if wall > 0 else None,
             "steps": self.physics.steps,
-            "physics_step_us": {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99))},
+            "physics_step_us": phases[PHYSICS],
+            "phase_us": phases,
             "late_steps": {name: int(n) for name, n in zip(self.hil.names, self.hil.late_steps, strict=True)},
             "resyncs": self.resyncs,
             "dead": [name for name, dead in zip(self.hil.names, self.hil.dead, strict=True) if dead],
+            "vehicles": self._vehicle_stats(),
             "events": [asdict(e) for e in self.events[-50:]],
         }
+
+    def _vehicle_stats(self) -> dict[str, dict]:
+        """Each vehicle as the world sees it: alive, and the fraction of steps its reply came late, over the run
+        and since the previous stats write (what `fleet status` shows)."""
+        hil, steps = self.hil, self.physics.steps
+        mark_steps, mark_late = self._stats_mark
+        recent_steps = steps - mark_steps
+        out = {}
+        for i, name in enumerate(hil.names):
+            late = int(hil.late_steps[i])
+            out[name] = {
+                "alive": not bool(hil.dead[i]),
+                "dead_reason": self.dead_reasons.get(name),
+                "late_steps": late,
+                "late_fraction": round(late / steps, 5) if steps else 0.0,
+                "late_fraction_recent": round((late - int(mark_late[i])) / recent_steps, 5) if recent_steps else 0.0,
+            }
+        return out
 
     def _write_stats(self) -> None:
         self._next_stats = time.monotonic() + STATS_PERIOD
         if self.stats_file is None:
             return
+        text = json.dumps(self.stats(), indent=1, default=float)
+        self._stats_mark = (self.physics.steps, self.hil.late_steps.copy())
+        # Written aside and renamed, so a reader (`fleet status`) never sees half a file.
+        partial = self.stats_file.with_name(self.stats_file.name + ".partial")
         try:
-            self.stats_file.write_text(json.dumps(self.stats(), indent=1, default=float))
+            partial.write_text(text)
+            os.replace(partial, self.stats_file)
         except OSError:
             pass

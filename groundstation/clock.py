@@ -1,27 +1,28 @@
-"""The ground station's 200 Hz tick source (DESIGN.md §7): the world's lockstep clock, or its own wall-clock timer.
+"""The ground station's 200 Hz tick source (DESIGN.md §7): the world's lockstep ticks, or its own wall-clock timer.
 
-Both give a sequence of :class:`Tick` s with a time in integer microseconds; every algorithm reads time from the
-tick, never from the wall clock.
+Both give a sequence of :class:`Tick` s with a time in integer microseconds, and the mocap frames that arrived for
+it; every algorithm reads time from the tick, never from the wall clock.
 
-- :class:`LockstepClock`: one tick per ``sim/clock`` message of the world. Before returning tick k it waits until
-  every mocap frame the world published before that message has arrived (zenoh may deliver the two keys on different
-  threads), so tick k sees exactly the frames due by t_k. :meth:`LockstepClock.done` acknowledges it on ``gs/ack``;
-  the world does not start the MAVLink I/O step of tick k+1 before that. A repeated clock message (the world
-  re-publishes while it waits for an acknowledgement) is acknowledged again and otherwise ignored. No first clock
-  within ``start_timeout`` seconds of wall time (a world still waiting for its firmwares to start), or no clock for
+- :class:`LockstepClock`: one tick per TICK of the world on the lockstep link (interfaces.lockstep), which carries
+  the mocap frames due by t_k with it, so tick k sees exactly those frames. :meth:`LockstepClock.done` acknowledges
+  it; the world does not start the MAVLink I/O step of tick k+1 before that. A repeated tick (the world re-sends
+  while it waits for an acknowledgement) is acknowledged again and otherwise ignored. No first tick within
+  ``start_timeout`` seconds of wall time (a world still waiting for its firmwares to start), or no tick for
   ``timeout`` seconds once it runs, raises :class:`ClockLostError`.
 - :class:`RealtimeClock`: deadlines every 5 ms of monotonic wall time from the start; a tick that starts more than
   one period late skips the ticks it missed (counted in :attr:`RealtimeClock.skipped`) rather than running them in
-  a burst.
+  a burst. Its mocap frames are those zenoh delivered meanwhile (a real lab's mocap bridge, or the simulated world
+  in real time).
 """
 
 from __future__ import annotations
 
-import queue
 import time
 from dataclasses import dataclass
 
 from groundstation.links.bus import GroundBus
+from groundstation.links.lockstep import GroundLockstepLink
+from groundstation.links.wire import MocapFrame
 
 TICK_US = 5000  # 200 Hz
 
@@ -43,46 +44,46 @@ class ClockLostError(RuntimeError):
 class LockstepClock:
     lockstep = True
 
-    def __init__(self, bus: GroundBus, timeout: float = 5.0, start_timeout: float = 150.0):
-        self.bus = bus
-        self.timeout = timeout  # s of wall time between two clock messages
+    def __init__(self, link: GroundLockstepLink, timeout: float = 5.0, start_timeout: float = 150.0):
+        self.link = link
+        self.timeout = timeout  # s of wall time between two ticks
         self.start_timeout = start_timeout  # s of wall time for the first one
         self.last = -1
+        self._frames: list[MocapFrame] = []
 
     def next(self) -> Tick:
         while True:
             started = self.last >= 0
-            try:
-                msg = self.bus.clock.get(timeout=self.timeout if started else self.start_timeout)
-            except queue.Empty:
+            got = self.link.receive(self.timeout if started else self.start_timeout)
+            if got is None:
                 if started:
-                    why = f"no sim/clock from the world for {self.timeout:g} s: it has stopped or is gone"
+                    why = f"no tick from the world for {self.timeout:g} s: it has stopped or is gone"
                 else:
-                    why = (f"no sim/clock from the world within {self.start_timeout:g} s of joining: it is not "
-                           "running, or is still waiting for its firmwares (see its log)")  # fmt: skip
-                raise ClockLostError(why) from None
+                    why = (f"no tick from the world within {self.start_timeout:g} s of joining: it is not running, "
+                           "or is still waiting for its firmwares (see its log)")  # fmt: skip
+                raise ClockLostError(why)
+            msg, frames = got
             if msg.tick <= self.last:
-                self.bus.ack(msg.tick)
+                self.link.ack(msg.tick)
                 continue
-            self._await_frames(msg.mocap_frames)
             self.last = msg.tick
+            self._frames = frames
             return Tick(msg.tick, msg.time_us)
 
-    def _await_frames(self, count: int) -> None:
-        deadline = time.monotonic() + self.timeout
-        while self.bus.frames_received < count:
-            if time.monotonic() > deadline:
-                raise ClockLostError(f"the world announced {count} mocap frames, {self.bus.frames_received} arrived")
-            time.sleep(20e-6)
+    def take_frames(self) -> list[MocapFrame]:
+        """The mocap frames that came with the current tick, oldest first."""
+        frames, self._frames = self._frames, []
+        return frames
 
     def done(self, tick: Tick) -> None:
-        self.bus.ack(tick.index)
+        self.link.ack(tick.index)
 
 
 class RealtimeClock:
     lockstep = False
 
-    def __init__(self, period_us: int = TICK_US):
+    def __init__(self, bus: GroundBus, period_us: int = TICK_US):
+        self.bus = bus
         self.period_ns = period_us * 1000
         self.t0 = time.monotonic_ns()
         self.k = -1
@@ -101,6 +102,10 @@ class RealtimeClock:
             # A plain sleep (it overshoots by ~0.1 ms here): spinning would take CPU from the firmwares.
             time.sleep((deadline - now) * 1e-9)
         return Tick(self.k, (deadline - self.t0) // 1000)
+
+    def take_frames(self) -> list[MocapFrame]:
+        """The mocap frames zenoh delivered since the last tick, oldest first."""
+        return self.bus.take_frames()
 
     def done(self, tick: Tick) -> None:
         """Nothing to acknowledge: the world does not wait for a realtime ground station."""

@@ -9,7 +9,7 @@ Its only inputs are mocap frames and vehicle telemetry (it never reads simulatio
    centralized carry); the CBF-QP safety filter (§6.5), when enabled, corrects all of them together;
 4. SET_ATTITUDE_TARGET to each vehicle under control, the drone managers' operations (arm, mode, gripper,
    parameters), mocap forwarding when the lab says the ground station forwards, ``gs/state/<vehicle>``;
-5. lockstep: ``gs/ack`` — the world then runs the next tick's I/O step.
+5. lockstep: the acknowledgement on the lockstep link — the world then runs the next tick's I/O step.
 
 Safety: a vehicle whose own mocap is lost for ``mocap_timeout`` while under control is told to land (its firmware
 lands on its own estimate); a link that goes silent is reported within ``link_timeout`` (the autopilot's offboard
@@ -24,6 +24,7 @@ The programmatic API: :class:`GroundStation` with :meth:`~GroundStation.step`, :
 from __future__ import annotations
 
 import math
+import select
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ from groundstation.lab import Lab
 from groundstation.links import wire
 from groundstation.links.bus import GroundBus
 from groundstation.links.drone_manager import DroneManager, LinkParams, Operation, OperationError
+from groundstation.links.lockstep import GroundLockstepLink
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
 from groundstation.links.profiles import PROFILES
 from groundstation.vehicle import Vehicle
@@ -156,11 +158,18 @@ class GroundStation:
                 )
                 self.vehicles[spec.name].lockstep = self.lockstep
             self.bus = GroundBus(lab.zenoh.endpoint, lab.zenoh.prefix, names, self.lockstep)
+            self.clock = (
+                LockstepClock(GroundLockstepLink(lab.zenoh.endpoint)) if self.lockstep else RealtimeClock(self.bus)
+            )
         except Exception:
             for v in self.vehicles.values():
                 v.manager.close()
+            if hasattr(self, "bus"):
+                self.bus.close()
             raise
-        self.clock = LockstepClock(self.bus) if self.lockstep else RealtimeClock()
+        self._links = select.poll()
+        for v in self.vehicles.values():
+            self._links.register(v.manager.sock, select.POLLIN)
         self.cbf = CbfFilter(len(names), o.cbf) if o.cbf is not None else None
         self.groups: list[CarryGroup] = []
         self.tick: Tick | None = None
@@ -190,15 +199,16 @@ class GroundStation:
         t_start = time.perf_counter_ns()
         self.tick = tick
         now = tick.time_us
-        for frame in self.bus.take_frames():
+        for frame in self.clock.take_frames():
             for listener in self.frame_listeners:
                 listener(frame)
             self.intake.ingest(frame, now)
             stamp = frame.stamp_us + self.intake.offset_us
             for v in self.vehicles.values():
                 v.observe(stamp)
+        readable = {fd for fd, _ in self._links.poll(0)}  # one system call for every vehicle's socket
         for v in self.vehicles.values():
-            v.manager.receive(now)
+            v.manager.receive(now, v.manager.sock.fileno() in readable)
             if v.quad.stamp_us is not None:
                 v.agent_state(now)
         self._health(now)
@@ -240,8 +250,7 @@ class GroundStation:
             cmds = g.control.compute(pose, ref, [v.state for v in g.vehicles], headings)
             for i, (v, cmd) in enumerate(zip(g.vehicles, cmds, strict=True)):
                 commands[v.name] = cmd
-                v.x_ref = ref.x + g.control.R_d @ g.control.r[i]
-                v.error = g.control.errors[i]
+                v.x_ref, v.error = g.control.references[i].copy(), g.control.errors[i].copy()
         return commands
 
     def _tension(self, g: CarryGroup, t: float) -> None:
@@ -439,6 +448,8 @@ class GroundStation:
     def close(self) -> None:
         for v in self.vehicles.values():
             v.manager.close()
+        if self.lockstep:
+            self.clock.link.close()
         self.bus.close()
 
 

@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from dynamics import kernels as k
-from dynamics import vec3
-from dynamics.quadrotor import E3, GRAVITY, heading
+from dynamics.quadrotor import GRAVITY, heading
 from dynamics.suspended_payload import SuspendedPayloadParams
 from dynamics.trajectories import Hold
 from groundstation.control.agent import AgentState, Command
@@ -32,7 +32,46 @@ from groundstation.control.reference import PayloadReference, QuadrotorReference
 from groundstation.estimation.cable import CableEstimator, CableEstimatorParams
 from groundstation.lab import Vehicle as LabVehicle
 from groundstation.links.drone_manager import DroneManager, Operation
-from groundstation.links.mocap_intake import BodyTrack
+from groundstation.links.mocap_intake import NEVER, BodyTrack
+
+
+@njit(cache=True)
+def cable_measurement(X, quad, grip, attachment, top):
+    """From the intake's state matrix (groundstation.links.mocap_intake): the raw measured cable ends of the last
+    frame, z = x_L − x_A [m] (the VEKF's measurement (4.19)), their relative velocity v_L − v_A [m/s] and the
+    quadrotor's b₃ (the thrust direction); rows of a (3, 3) array."""
+    R_Q = np.ascontiguousarray(X[quad, 6:15]).reshape(3, 3)
+    R_G = np.ascontiguousarray(X[grip, 6:15]).reshape(3, 3)
+    out = np.empty((3, 3))
+    out[0] = X[grip, 21:24] + k.matvec(R_G, top) - X[quad, 21:24] - k.matvec(R_Q, attachment)
+    out[1] = X[grip, 3:6] - X[quad, 3:6]
+    out[2] = R_Q[:, 2]
+    return out
+
+
+@njit(cache=True)
+def pair_points(X, stamps, quad, grip, gripper_seen, now_us, attachment, top, l):
+    """The pair's points at now_us from the intake's state matrix, each body extrapolated over its mocap latency
+    (at most 0.1 s): rows x_Q, v_Q, x_A, x_L, v_L, then R (3 rows) and b₃ of a (9, 3) array. A gripper never seen
+    is taken to hang straight down from the attachment, moving with the quadrotor."""
+    out = np.empty((9, 3))
+    R = np.ascontiguousarray(X[quad, 6:15]).reshape(3, 3)
+    dt = min(max((now_us - stamps[quad]) * 1e-6, 0.0), 0.1)
+    out[0] = X[quad, 0:3] + X[quad, 3:6] * dt
+    out[1] = X[quad, 3:6]
+    out[2] = out[0] + k.matvec(R, attachment)
+    if gripper_seen:
+        dt = min(max((now_us - stamps[grip]) * 1e-6, 0.0), 0.1)
+        R_G = np.ascontiguousarray(X[grip, 6:15]).reshape(3, 3)
+        out[3] = X[grip, 0:3] + X[grip, 3:6] * dt + k.matvec(R_G, top)
+        out[4] = X[grip, 3:6]
+    else:
+        out[3] = out[2]
+        out[3, 2] -= l
+        out[4] = X[quad, 3:6]
+    out[5:8] = R
+    out[8] = R[:, 2]
+    return out
 
 
 class Vehicle:
@@ -53,14 +92,14 @@ class Vehicle:
         self.m_Q = spec.airframe.mass
         self.m_g = spec.gripper.mass
         self.l = spec.cable.length
-        self.attachment = np.array(spec.cable.attachment)
-        self.gripper_top = spec.gripper_attachment
+        self.attachment = np.array(spec.cable.attachment, dtype=float)
+        self.gripper_top = np.asarray(spec.gripper_attachment, dtype=float)
         self.lockstep = True  # set by the ground station: wall-clock limits are dropped in lockstep
         self.carried_mass = 0.0  # kg hanging from the gripper besides itself (a grasped load carried alone)
         self.cable = CableEstimator(self.m_Q, self.l, cable)
         self.hybrid_params = hybrid or HybridParams()
         yaw = math.radians(spec.initial.yaw_deg) if spec.initial is not None else 0.0
-        self.yaw = yaw  # rad, the heading tasks keep unless told otherwise
+        self.yaw = yaw
         self.task = "idle"
         self.controller = None
         self.reference = None
@@ -75,31 +114,29 @@ class Vehicle:
         self.x_ref = np.zeros(3)
         self.cbf_modified = False
         self.fallback = False  # VMPC fell back to GeoPD this tick
+        # Load (or compile) the kernels now: a first call costs ~1 s and would stall the first mocap frame.
+        X, stamps = quad.intake.X, quad.intake.stamps
+        cable_measurement(X, quad.row, quad.row, self.attachment, self.gripper_top)
+        pair_points(X, stamps, quad.row, quad.row, False, 0, self.attachment, self.gripper_top, self.l)
 
     # --- estimation -------------------------------------------------------------------------------------------
     def observe(self, stamp_us: int) -> None:
         """Feed the cable estimator with the mocap frame just ingested (both bodies must be in it)."""
-        if self.gripper is None or self.gripper.stamp_us != stamp_us or self.quad.stamp_us != stamp_us:
+        stamps = self.quad.intake.stamps
+        if self.gripper is None or stamps[self.gripper.row] != stamp_us or stamps[self.quad.row] != stamp_us:
             return
-        x_A = self.quad.measured + self.quad.R @ self.attachment
-        x_L = self.gripper.measured + self.gripper.R @ self.gripper_top
-        F = self.thrust_acting * self.quad.R[:, 2]
-        self.cable.observe(stamp_us, x_A, x_L, self.gripper.velocity - self.quad.velocity, F)
+        m = cable_measurement(self.quad.intake.X, self.quad.row, self.gripper.row, self.attachment, self.gripper_top)
+        self.cable.observe(stamp_us, m[0], m[1], self.thrust_acting * m[2])
 
     def agent_state(self, now_us: int) -> AgentState:
         """The pair's state at the tick time (mocap extrapolated over its latency)."""
-        R = self.quad.R
-        x_Q = self.quad.position_at(now_us)
-        x_A = x_Q + R @ self.attachment
-        if self.gripper is not None and self.gripper.stamp_us is not None:
-            x_L = self.gripper.position_at(now_us) + self.gripper.R @ self.gripper_top
-            v_L = self.gripper.velocity
-        else:  # no gripper in sight: pretend it hangs straight down
-            x_L = x_A - self.l * E3
-            v_L = self.quad.velocity
-        q, omega = self.cable.estimate(now_us, self.thrust_acting * R[:, 2])
-        taut = not self.cable.slack
-        self.state = AgentState(x_Q, self.quad.velocity, R, x_A, x_L, v_L, q, omega, taut)
+        intake, quad = self.quad.intake, self.quad.row
+        seen = self.gripper is not None and intake.stamps[self.gripper.row] != NEVER
+        grip = self.gripper.row if seen else quad
+        rows = pair_points(intake.X, intake.stamps, quad, grip, seen, now_us, self.attachment, self.gripper_top, self.l)
+        R = rows[5:8]
+        q, omega = self.cable.estimate(now_us, self.thrust_acting * rows[8])
+        self.state = AgentState(rows[0], rows[1], R, rows[2], rows[3], rows[4], q, omega, not self.cable.slack)
         return self.state
 
     def hanging_mass(self) -> float:
@@ -194,14 +231,12 @@ class Vehicle:
         return cmd
 
     def send(self, now_us: int, cmd: Command) -> None:
-        F = cmd.F
-        if not np.all(np.isfinite(F)) or F[2] <= 0.0:
-            F = np.array([0.0, 0.0, self.hanging_mass() * GRAVITY])
-        R_c = k.commanded_attitude(F, cmd.heading)
+        """The command to the vehicle (a non-finite or downward thrust vector becomes a hover thrust)."""
         self.command = cmd
-        self.thrust_N = vec3.norm(F)
+        self.thrust_N, self.thrust_sent = self.manager.send_thrust_vector(
+            now_us, cmd.F, cmd.heading, cmd.omega_ff, self.hanging_mass() * GRAVITY
+        )
         self.thrust_acting += self._lag * (self.thrust_N - self.thrust_acting)
-        self.thrust_sent = self.manager.send_setpoint(now_us, R_c, cmd.omega_ff, self.thrust_N)
 
     # --- operations (advanced by the ground station's loop) ---------------------------------------------------
     def arm(self) -> Operation:
@@ -223,5 +258,16 @@ class Vehicle:
     def release(self) -> Operation:
         return self.manager.gripper(False)
 
+    @property
+    def yaw(self) -> float:
+        """rad, the heading tasks keep unless told otherwise."""
+        return self._yaw
+
+    @yaw.setter
+    def yaw(self, value: float) -> None:
+        self._yaw = value
+        self._heading = heading(value)
+
     def default_heading(self) -> np.ndarray:
-        return heading(self.yaw)
+        """b₁d of :attr:`yaw` (kept, not recomputed every tick)."""
+        return self._heading

@@ -135,9 +135,33 @@ def compile_kernels() -> int:
     fw.step(0.0075, np.zeros(3), np.array([0.0, 0.0, 9.81]))
     fw.commander.update(0.0075, True, False)
     fw.controller.moment(np.eye(3), np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3), 1.0 / 800.0)
-    print(f"vehicle-fw: kernels ready in {time.monotonic() - start:.1f} s")
+    ready, missed = _cached_kernels_by_readiness()
+    if missed:
+        # A kernel the warm-up does not reach is compiled by the first firmware that does, mid-flight.
+        print(f"vehicle-fw: not compiled by the warm-up: {', '.join(missed)}", file=sys.stderr)
+        return 1
+    print(f"vehicle-fw: {len(ready)} kernels ready in {time.monotonic() - start:.1f} s: {', '.join(ready)}")
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _cached_kernels_by_readiness() -> tuple[list[str], list[str]]:
+    """The disk-cached numba kernels of the firmware's modules (`module.function`), split into those that are ready
+    (this process compiled or loaded them, or, for a kernel only ever called from other kernels, the cache holds
+    its index because it was compiled with its caller) and those that are not."""
+    import os
+
+    from numba.core.registry import CPUDispatcher
+
+    ready, missed = set(), set()
+    for module_name, module in list(sys.modules.items()):
+        if not module_name.startswith("vehicle_fw.") or module is None:
+            continue
+        for name, obj in vars(module).items():
+            if not isinstance(obj, CPUDispatcher) or obj.__module__ != module_name:
+                continue
+            cache = obj._cache  # numba's per-function disk cache; NullCache when cache=False
+            if type(cache).__name__ == "NullCache":
+                continue
+            on_disk = os.path.exists(cache._cache_file._index_path)
+            (ready if obj.signatures or on_disk else missed).add(f"{module_name.removeprefix('vehicle_fw.')}.{name}")
+    return sorted(ready), sorted(missed)

@@ -70,20 +70,25 @@ class FirmwareClock:
 
 
 class LoopStats:
-    """Per HIL step: the handling time (datagram in → reply out, MAVLink included) and the arrival period, kept
-    in rings for p50/p99."""
+    """Per HIL step: the handling time (datagram in → reply out, MAVLink included), separately for the MAVLink I/O
+    points of lockstep, and the arrival period, kept in rings for p50/p99."""
 
     def __init__(self) -> None:
         self.handle = np.zeros(RING)
+        self.io = np.zeros(RING)
         self.period = np.zeros(RING)
         self.n_handle = 0
+        self.n_io = 0
         self.n_period = 0
         self._last_arrival: float | None = None
         self.steps = 0
 
-    def record(self, arrival: float, handle_s: float) -> None:
+    def record(self, arrival: float, handle_s: float, io_point: bool = False) -> None:
         self.handle[self.n_handle % RING] = handle_s
         self.n_handle += 1
+        if io_point:
+            self.io[self.n_io % RING] = handle_s
+            self.n_io += 1
         if self._last_arrival is not None:
             self.period[self.n_period % RING] = arrival - self._last_arrival
             self.n_period += 1
@@ -102,6 +107,9 @@ class LoopStats:
         out = {"steps": self.steps}
         if w.size:
             out["handle_us"] = {"p50": float(np.median(w)), "p99": float(np.percentile(w, 99)), "max": float(w.max())}
+        io = self.io[: min(self.n_io, RING)] * 1e6
+        if io.size:
+            out["io_point_us"] = {"p50": float(np.median(io)), "p99": float(np.percentile(io, 99))}
         if p.size:
             dev = np.abs(p - np.median(p))
             out["period_us"] = {"p50": float(np.median(p)), "p99": float(np.percentile(p, 99))}
@@ -149,10 +157,7 @@ class FirmwareProcess:
     def run(self) -> int:
         signal.signal(signal.SIGINT, self.request_stop)
         signal.signal(signal.SIGTERM, self.request_stop)
-        if self.hil.lockstep:
-            scheduling.batch(log)
-        else:
-            scheduling.realtime(scheduling.FIRMWARE_PRIORITY, log)
+        scheduling.realtime(scheduling.FIRMWARE_PRIORITY, log)
         t0 = time.monotonic()
         self.warm_up()
         log.info(
@@ -251,7 +256,8 @@ class FirmwareProcess:
         hil.sensor_from(addr)
         t = time_us * 1e-6
         self.clock.on_hil(t)
-        if result == step.IO_POINT:
+        io_point = result == step.IO_POINT
+        if io_point:
             self.synchronized = True
             self._drain_mav()  # commands sent before this step apply to it
             result, events = step.hil_step(fw.state, fw.config, hil.io)
@@ -265,7 +271,7 @@ class FirmwareProcess:
                 fw.commander.report(events)
             if not self.synchronized and self.endpoint.due(t):
                 self.endpoint.service(t)
-        self.stats.record(arrival, time.perf_counter() - arrival)
+        self.stats.record(arrival, time.perf_counter() - arrival, io_point)
 
     def _other_hil(self, n: int) -> None:
         if self.endpoint.on_world_odometry(self.hil.inview, n, self.hil.scratch):

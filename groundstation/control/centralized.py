@@ -91,15 +91,17 @@ def body_wrench_and_errors(x, v, R, Omega, x_d, v_d, a_d, R_d, mass, J, kp, kd, 
 
 
 @njit(cache=True)
-def carrier_forces(R, x_d, v_d, a_d, R_d, r, mu, x_L, v_L, q, omega, m_Q, m_g, l, gains, F_out, e_out, m_out):
+def carrier_forces(R, x_d, v_d, a_d, R_d, r, mu, x_L, v_L, q, omega, m_Q, m_g, l, gains, F_out, e_out, m_out, ref_out):
     """Every carrier's thrust vector (6.5)–(6.7) with its cable's contact force f_i = R μ_i fed forward, into
-    F_out (n, 3); the gripper errors e_i = x_Li − (x_d + R_d r_i) into e_out; the mass each law is designed for,
-    m_Q + m_g + f_iz/g, into m_out. ``gains`` is GeoPdGains.as_array (the integral is not used here)."""
+    F_out (n, 3); its gripper's reference x_d + R_d r_i into ref_out and error e_i = x_Li − (x_d + R_d r_i) into
+    e_out; the mass each law is designed for, m_Q + m_g + f_iz/g, into m_out. ``gains`` is GeoPdGains.as_array
+    (the integral is not used here)."""
     kp, kd, kq, kw, max_tilt = gains[0], gains[1], gains[2], gains[3], gains[4]
     zero = np.zeros(3)
     for i in range(r.shape[0]):
         f_i = k.matvec(R, mu[i])
-        e_x = x_L[i] - (x_d + k.matvec(R_d, r[i]))
+        ref_out[i] = x_d + k.matvec(R_d, r[i])
+        e_x = x_L[i] - ref_out[i]
         e_out[i] = e_x
         A = pair_force(e_x, v_L[i] - v_d, a_d, q[i], omega[i], m_Q[i], m_g[i], l[i], kp, kd) + f_i
         F_out[i] = limit_tilt(cable_force(A, q[i], omega[i], zero, zero, m_Q[i], l[i], kq, kw), max_tilt)
@@ -134,6 +136,7 @@ class CentralizedPayloadControl:
         self._l = np.array([c.l for c in carriers], dtype=float)
         n = len(carriers)
         self._F, self._m = np.zeros((n, 3)), np.zeros(n)
+        self.references = np.zeros((n, 3))  # m, each gripper's reference x_L^d + R_d r_i, from the last compute
         self.last: AllocationResult | None = None
         self.errors = np.zeros((len(carriers), 3))
         self.position_error = np.zeros(3)
@@ -159,7 +162,7 @@ class CentralizedPayloadControl:
         carrier_forces(
             pose.R, ref.x, ref.v, ref.a, self.R_d, self.r, result.mu, np.array([s.x_L for s in agents]),
             np.array([s.v_L for s in agents]), np.array([s.q for s in agents]), np.array([s.omega for s in agents]),
-            self._m_Q, self._m_g, self._l, self._pair_gains, self._F, self.errors, self._m,
+            self._m_Q, self._m_g, self._l, self._pair_gains, self._F, self.errors, self._m, self.references,
         )  # fmt: skip
         # α = F/m − g e₃ is the pair's commanded acceleration only if m carries the load share too.
         return [Command(self._F[i].copy(), headings[i], None, float(self._m[i])) for i in range(len(agents))]

@@ -53,9 +53,9 @@ class CableEstimator:
         self.z = np.array([0.0, 0.0, -length])
         self.resets = 0
 
-    def observe(self, stamp_us: int, x_A: np.ndarray, x_L: np.ndarray, v_rel: np.ndarray, F: np.ndarray) -> None:
-        """Fuse one mocap frame: cable ends x_A, x_L [m], their relative velocity [m/s], thrust vector F [N]."""
-        z = x_L - x_A
+    def observe(self, stamp_us: int, z: np.ndarray, v_rel: np.ndarray, F: np.ndarray) -> None:
+        """Fuse one mocap frame: the cable ends' relative position z = x_L − x_A [m] and velocity [m/s], the thrust
+        vector F [N]."""
         self.z = z
         d = vec3.norm(z)
         self.slack = cable_is_slack(d, self.length, self.slack, self.p.slack_margin)

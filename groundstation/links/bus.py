@@ -2,10 +2,10 @@
 
 Keys under the lab's prefix (``zenoh.prefix`` of the fleet file, e.g. ``skyhook/<run>``):
 
-    mocap/frame          subscribed: every mocap frame, decoded in zenoh's thread and handed over under a lock
-    sim/clock            subscribed: the world's tick (lockstep and simulated realtime)
-    gs/ack               published, blocking congestion control: one acknowledgement per lockstep tick
-    gs/alive             liveliness token, declared only in lockstep: "wait for my acks"
+    mocap/frame          subscribed in real time: every mocap frame, decoded in zenoh's thread and handed over under
+                         a lock (in lockstep the frames come with each tick on the lockstep link instead)
+    gs/alive             liveliness token, declared only in lockstep: "wait for my acks" (the ticks and acks
+                         themselves go over the lockstep link, groundstation.links.lockstep)
     gs/state/<vehicle>   published (drop on congestion: a slow listener must never stall the loop)
     sim/fault/<kind>     queried, without blocking (a simulated world only): :meth:`GroundBus.request_fault`
 
@@ -15,7 +15,6 @@ Malformed samples are counted and dropped (:attr:`GroundBus.malformed`), never r
 from __future__ import annotations
 
 import json
-import queue
 import threading
 
 import zenoh
@@ -40,14 +39,7 @@ class GroundBus:
         self._frames: list[wire.MocapFrame] = []
         self.frames_received = 0
         self.malformed = 0
-        self.clock: queue.SimpleQueue[wire.ClockMessage] = queue.SimpleQueue()
-        self._subs = [
-            self.session.declare_subscriber(f"{self.prefix}/mocap/frame", self._on_frame),
-            self.session.declare_subscriber(f"{self.prefix}/sim/clock", self._on_clock),
-        ]
-        self._ack = self.session.declare_publisher(
-            f"{self.prefix}/gs/ack", congestion_control=zenoh.CongestionControl.BLOCK, express=True
-        )
+        self._subs = [] if lockstep else [self.session.declare_subscriber(f"{self.prefix}/mocap/frame", self._on_frame)]
         self._state = {
             v: self.session.declare_publisher(
                 f"{self.prefix}/gs/state/{v}", congestion_control=zenoh.CongestionControl.DROP
@@ -67,21 +59,11 @@ class GroundBus:
             self._frames.append(frame)
             self.frames_received += 1
 
-    def _on_clock(self, sample) -> None:
-        try:
-            self.clock.put(wire.decode_clock(bytes(sample.payload)))
-        except wire.WireError:
-            with self._lock:
-                self.malformed += 1
-
     def take_frames(self) -> list[wire.MocapFrame]:
         """The mocap frames received since the last call, oldest first."""
         with self._lock:
             frames, self._frames = self._frames, []
         return frames
-
-    def ack(self, tick: int) -> None:
-        self._ack.put(wire.encode_ack(tick))
 
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self._state[vehicle].put(payload)
@@ -97,7 +79,6 @@ class GroundBus:
             self._token.undeclare()
         for sub in self._subs:
             sub.undeclare()
-        self._ack.undeclare()
         for pub in self._state.values():
             pub.undeclare()
         self.session.close()

@@ -354,10 +354,11 @@ class DroneManager:
             if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN, errno.ENOBUFS):
                 raise
 
-    def receive(self, now_us: int) -> None:
+    def receive(self, now_us: int, readable: bool = True) -> None:
         """Drain the socket and decode everything in it: the attitude and position streams (150 messages/s) with
-        the direct codec, everything else with pymavlink."""
-        while True:
+        the direct codec, everything else with pymavlink. ``readable`` False: the caller polled the socket and it
+        is empty (only the rate bookkeeping runs)."""
+        while readable:
             try:
                 data = self.sock.recv(65536)
             except (BlockingIOError, InterruptedError):
@@ -484,6 +485,24 @@ class DroneManager:
         if self._setpoint_since_us is None:
             self._setpoint_since_us = now_us
         return thrust
+
+    def send_thrust_vector(
+        self, now_us: int, F: np.ndarray, heading: np.ndarray, omega_ff: np.ndarray | None, fallback_N: float
+    ) -> tuple[float, float]:
+        """SET_ATTITUDE_TARGET for a controller's thrust vector F [N, world] and heading b₁d (the attitude (6.4)
+        and collective ‖F‖), in one compiled call; a non-finite or downward F becomes ``fallback_N`` straight up.
+        Returns (thrust [N], normalised thrust sent)."""
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        n, thrust_N, thrust = mk.thrust_vector_frame(
+            self._out, self._scratch, seq, self.params.sysid, self.params.compid, self.target_system,
+            (now_us // 1000) & 0xFFFFFFFF, F, heading, _ZERO3 if omega_ff is None else omega_ff, omega_ff is not None,
+            fallback_N, self.max_thrust,
+        )  # fmt: skip
+        self._send_bytes(self._outview[:n])
+        if self._setpoint_since_us is None:
+            self._setpoint_since_us = now_us
+        return thrust_N, thrust
 
     def stop_setpoints(self) -> None:
         self._setpoint_since_us = None
@@ -612,3 +631,5 @@ def _warm_up(out: np.ndarray, scratch: np.ndarray) -> None:
     and would stall the loop that makes it."""
     _attitude_quaternion(Telemetry(), (0, 1.0, 0.0, 0.0, 0.0))
     mk.attitude_target_frame(out, scratch, 0, 0, 0, 0, 0, np.eye(3), _ZERO3, False, 0.0)
+    mk.thrust_vector_frame(out, scratch, 0, 0, 0, 0, 0, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), _ZERO3,
+                           False, 1.0, 10.0)  # fmt: skip

@@ -43,79 +43,129 @@ class IntakeParams:
     reset_jump: float = 0.3  # m, an innovation this large re-initialises the filter
 
 
-@njit(cache=True)
-def track_step(position, velocity, R_prev, omega, P, z, quat, dt, sigma_p, sigma_a, omega_tau, reset_jump):
-    """One measurement (position z [m], quaternion (w, x, y, z)) dt [s] after the last: the CV Kalman update shared
-    by the three axes, the attitude as measured and the low-passed Ω = log(R_prevᵀ R)/dt [rad/s, body].
+# The intake's state matrix: one row per track, these columns (world ENU, SI units).
+POS, VEL, ROT, OMEGA, COV, MEAS = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18), slice(18, 21), slice(21, 24)
+COLUMNS = 24  # position, velocity, R (row-major), Ω (body), (P11, P12, P22), last raw position
+NEVER = np.iinfo(np.int64).min  # the stamp of a track never seen (stamps can be negative: a bridge's clock offset)
 
-    Returns (position, velocity, R, omega, P, reset); P = (P11 [m²], P12 [m²/s], P22 [m²/s²]). ``reset``: the
-    innovation exceeded ``reset_jump`` [m] and the filter restarted at z with zero velocity and Ω."""
-    R = k.from_quat(quat)
-    P11, P12, P22 = P[0], P[1], P[2]
+
+@njit(cache=True)
+def frame_step(X, stamps, seen, resets, rows, z, quat, stamp, sigma_p, sigma_a, omega_tau, reset_jump):
+    """One mocap frame: the tracks ``rows`` measured at ``stamp`` [µs] (positions z (k, 3) [m], quaternions (k, 4)
+    (w, x, y, z)); returns the new state matrix (X is left as it was). Per track, ``stamps`` (NEVER: not seen yet),
+    ``seen`` (frames measured in) and ``resets`` (restarts) are updated in place.
+
+    Per track: a repeated or older stamp is ignored; the first sighting initialises (velocity unknown to ~1 m/s);
+    otherwise the constant-velocity Kalman update shared by the three axes (white-acceleration noise σ_a², position
+    variance σ_p²), the attitude as measured and the low-passed Ω = log(R_prevᵀ R)/dt. An innovation larger than
+    ``reset_jump`` [m] restarts the track at z with zero velocity and Ω. ``stamps`` (−1: never seen) are updated."""
+    out = X.copy()
     qa = sigma_a * sigma_a
-    P11 += dt * (2.0 * P12 + dt * P22) + qa * dt**3 / 3.0
-    P12 += dt * P22 + qa * dt * dt / 2.0
-    P22 += qa * dt
-    predicted = position + velocity * dt
-    innovation = z - predicted
-    if k.dot(innovation, innovation) > reset_jump * reset_jump:
-        return z.copy(), np.zeros(3), R, np.zeros(3), np.array((sigma_p * sigma_p, 0.0, 1.0)), True
-    S = P11 + sigma_p * sigma_p
-    K1, K2 = P11 / S, P12 / S
-    measured = k.logm(k.tmatmul(R_prev, R)) / dt
-    alpha = dt / (omega_tau + dt)
-    P_new = np.array(((1.0 - K1) * P11, (1.0 - K1) * P12, P22 - K2 * P12))
-    return (predicted + K1 * innovation, velocity + K2 * innovation, R, omega + alpha * (measured - omega), P_new,
-            False)  # fmt: skip
+    for j in range(rows.size):
+        i = rows[j]
+        if stamps[i] != NEVER and stamp <= stamps[i]:
+            continue
+        seen[i] += 1
+        R = k.from_quat(quat[j])
+        out[i, 21:24] = z[j]
+        out[i, 6:15] = R.ravel()
+        if stamps[i] == NEVER:
+            out[i, 0:3] = z[j]
+            out[i, 3:6] = 0.0
+            out[i, 15:18] = 0.0
+            out[i, 18], out[i, 19], out[i, 20] = sigma_p * sigma_p, 0.0, 1.0
+            stamps[i] = stamp
+            continue
+        dt = (stamp - stamps[i]) * 1e-6
+        stamps[i] = stamp
+        P11, P12, P22 = X[i, 18], X[i, 19], X[i, 20]
+        P11 += dt * (2.0 * P12 + dt * P22) + qa * dt**3 / 3.0
+        P12 += dt * P22 + qa * dt * dt / 2.0
+        P22 += qa * dt
+        predicted = X[i, 0:3] + X[i, 3:6] * dt
+        innovation = z[j] - predicted
+        if k.dot(innovation, innovation) > reset_jump * reset_jump:
+            out[i, 0:3] = z[j]
+            out[i, 3:6] = 0.0
+            out[i, 15:18] = 0.0
+            out[i, 18], out[i, 19], out[i, 20] = sigma_p * sigma_p, 0.0, 1.0
+            resets[i] += 1
+            continue
+        S = P11 + sigma_p * sigma_p
+        K1, K2 = P11 / S, P12 / S
+        out[i, 0:3] = predicted + K1 * innovation
+        out[i, 3:6] = X[i, 3:6] + K2 * innovation
+        R_prev = np.ascontiguousarray(X[i, 6:15]).reshape(3, 3)
+        measured = k.logm(k.tmatmul(R_prev, R)) / dt
+        alpha = dt / (omega_tau + dt)
+        out[i, 15:18] = X[i, 15:18] + alpha * (measured - X[i, 15:18])
+        out[i, 18], out[i, 19], out[i, 20] = (1.0 - K1) * P11, (1.0 - K1) * P12, P22 - K2 * P12
+    return out
 
 
 class BodyTrack:
-    """One rigid body's filtered state."""
+    """One rigid body's filtered state: row ``row`` of its intake's state matrix. Each frame makes a new matrix,
+    so arrays read from a track are snapshots that later frames do not change."""
 
-    def __init__(self, name: str, params: IntakeParams):
+    def __init__(self, name: str, params: IntakeParams, intake: MocapIntake, row: int):
         self.name = name
         self.p = params
-        self.position = np.zeros(3)
-        self.velocity = np.zeros(3)
-        self.R = np.eye(3)
-        self.measured = np.zeros(3)  # m, the last raw position (estimators that model noise themselves use it)
-        self.omega = np.zeros(3)  # rad/s, body frame
-        self.stamp_us: int | None = None  # last measurement, ground-station time base
-        self.frames = 0
-        self.resets = 0
-        self._P = np.zeros(3)  # P11 [m²], P12 [m²/s], P22 [m²/s²], shared by the three axes
+        self.intake = intake
+        self.row = row
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.intake.X[self.row, POS]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.intake.X[self.row, VEL]
+
+    @property
+    def R(self) -> np.ndarray:
+        return self.intake.X[self.row, ROT].reshape(3, 3)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """rad/s, body frame."""
+        return self.intake.X[self.row, OMEGA]
+
+    @property
+    def measured(self) -> np.ndarray:
+        """m, the last raw position (estimators that model noise themselves use it)."""
+        return self.intake.X[self.row, MEAS]
+
+    @property
+    def stamp_us(self) -> int | None:
+        """The last measurement, ground-station time base."""
+        stamp = int(self.intake.stamps[self.row])
+        return None if stamp == NEVER else stamp
+
+    @property
+    def frames(self) -> int:
+        return int(self.intake.seen[self.row])
+
+    @property
+    def resets(self) -> int:
+        """Restarts after a jump (a body re-acquired after a dropout, swapped markers)."""
+        return int(self.intake.resets[self.row])
 
     def update(self, stamp_us: int, z: np.ndarray, quat: np.ndarray) -> None:
-        if self.stamp_us is not None and stamp_us <= self.stamp_us:  # a repeated or out-of-order frame
-            return
-        self.measured = z
-        if self.stamp_us is None:
-            self.position = z.copy()
-            self.velocity = np.zeros(3)
-            self._P = np.array((self.p.position_sigma**2, 0.0, 1.0))  # velocity unknown to ~1 m/s
-            self.R = k.from_quat(quat)
-            self.stamp_us = stamp_us
-            self.frames = 1
-            return
-        p = self.p
-        self.position, self.velocity, self.R, self.omega, self._P, reset = track_step(
-            self.position, self.velocity, self.R, self.omega, self._P, z, quat, (stamp_us - self.stamp_us) * 1e-6,
-            p.position_sigma, p.acceleration_sigma, p.omega_tau, p.reset_jump,
-        )  # fmt: skip
-        self.resets += reset
-        self.stamp_us = stamp_us
-        self.frames += 1
+        """One measurement of this body alone (the intake measures whole frames at once)."""
+        self.intake.measure([self.row], stamp_us, np.asarray(z, float)[None], np.asarray(quat, float)[None])
 
     def position_at(self, t_us: int) -> np.ndarray:
         """Position extrapolated to ``t_us`` with the estimated velocity (at most 0.1 s ahead)."""
-        if self.stamp_us is None:
+        stamp = self.stamp_us
+        if stamp is None:
             raise LookupError(f"{self.name}: never seen by mocap")
-        dt = min(max((t_us - self.stamp_us) * 1e-6, 0.0), 0.1)
+        dt = min(max((t_us - stamp) * 1e-6, 0.0), 0.1)
         return self.position + self.velocity * dt
 
     def age(self, t_us: int) -> float:
         """Seconds since the last sighting (inf if never seen)."""
-        return math.inf if self.stamp_us is None else (t_us - self.stamp_us) * 1e-6
+        stamp = self.stamp_us
+        return math.inf if stamp is None else (t_us - stamp) * 1e-6
 
     def fresh(self, t_us: int) -> bool:
         return self.age(t_us) <= self.p.dropout_timeout
@@ -125,15 +175,23 @@ class MocapIntake:
     """Tracks of the named bodies; other bodies in the frames are ignored."""
 
     def __init__(self, names: list[str], params: IntakeParams = IntakeParams(), same_clock: bool = True):
-        # Load (or compile) the filter's kernel now: its first call costs ~1 s and would stall the first frame.
-        track_step(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), np.ones(3), np.zeros(3), np.array([1.0, 0, 0, 0]),
-                   0.01, 1e-3, 1.0, 0.02, 1.0)  # fmt: skip
-        self.tracks = {n: BodyTrack(n, params) for n in names}
+        self.p = params
+        n = len(names)
+        self.X = np.zeros((n, COLUMNS))  # the state matrix (rows: tracks, columns: POS, VEL, ROT, OMEGA, COV, MEAS)
+        self.X[:, ROT] = np.eye(3).ravel()
+        self.stamps = np.full(n, NEVER, dtype=np.int64)
+        self.seen = np.zeros(n, dtype=np.int64)  # frames each track was measured in
+        self.resets = np.zeros(n, dtype=np.int64)  # restarts of each track
+        self.tracks = {name: BodyTrack(name, params, self, i) for i, name in enumerate(names)}
         self.same_clock = same_clock
         self.offset_us: int | None = 0 if same_clock else None  # ground-station time − mocap time
         self.frames = 0
         self.last_seq: int | None = None
         self.gaps = 0  # frames missing from the sequence numbers
+        # Load (or compile) the kernel now: a first call costs ~1 s and would stall the first frame.
+        none = np.zeros(0, np.int64)
+        frame_step(self.X, self.stamps, self.seen, self.resets, none, np.zeros((0, 3)), np.zeros((0, 4)), 0, 1e-3,
+                   1.0, 0.02, 1.0)  # fmt: skip
 
     def ingest(self, frame: MocapFrame, arrival_us: int) -> None:
         if not self.same_clock:
@@ -143,11 +201,23 @@ class MocapIntake:
             self.gaps += frame.seq - self.last_seq - 1
         self.last_seq = frame.seq
         self.frames += 1
-        stamp = frame.stamp_us + self.offset_us
+        rows, zs, qs = [], [], []
         for name, (p, q) in frame.bodies.items():
             track = self.tracks.get(name)
             if track is not None and math.isfinite(p.sum() + q.sum()) and float(q @ q) > 0.5:
-                track.update(stamp, p, q)
+                rows.append(track.row)
+                zs.append(p)
+                qs.append(q)
+        if rows:
+            self.measure(rows, frame.stamp_us + self.offset_us, np.array(zs), np.array(qs))
+
+    def measure(self, rows: list[int], stamp_us: int, z: np.ndarray, quat: np.ndarray) -> None:
+        """Tracks ``rows`` measured at ``stamp_us`` (positions (k, 3), quaternions (k, 4))."""
+        p = self.p
+        self.X = frame_step(
+            self.X, self.stamps, self.seen, self.resets, np.asarray(rows, dtype=np.int64), z, quat, stamp_us,
+            p.position_sigma, p.acceleration_sigma, p.omega_tau, p.reset_jump,
+        )  # fmt: skip
 
     def __getitem__(self, name: str) -> BodyTrack:
         return self.tracks[name]

@@ -1,7 +1,8 @@
 """The ground station's binary zenoh payloads (schemas in docs/interfaces.md). Little-endian throughout.
 
 In:  ``mocap/frame`` (b"SKMF", version 1) and ``sim/clock`` (b"SKCK"), from the world or from a real mocap bridge.
-Out: ``gs/ack`` (b"SKAK", lockstep) and ``gs/state/<vehicle>`` (b"SKGS", version 1, below).
+Out: ``gs/state/<vehicle>`` (b"SKGS", version 1, below). (The lockstep acknowledgements go over the lockstep link,
+interfaces.lockstep.)
 
 These decoders are written from the documentation, not shared with the world (``groundstation`` may not import
 ``fleet``, DESIGN.md §1); ``tests/groundstation/test_wire.py`` checks them against the world's encoders. A real
@@ -31,11 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MOCAP_MAGIC, CLOCK_MAGIC, ACK_MAGIC, STATE_MAGIC = b"SKMF", b"SKCK", b"SKAK", b"SKGS"
+MOCAP_MAGIC, CLOCK_MAGIC, STATE_MAGIC = b"SKMF", b"SKCK", b"SKGS"
 _MOCAP_HEAD = struct.Struct("<4sHHQq")
 _MOCAP_BODY = struct.Struct("<B7d")
 _CLOCK = struct.Struct("<4sQqBQ")
-_ACK = struct.Struct("<4sQ")
 _STATE_HEAD = struct.Struct("<4sHHQqBB")
 _STATE_BODY = struct.Struct("<28d")
 
@@ -103,10 +103,6 @@ def decode_clock(buf: bytes) -> ClockMessage:
     return ClockMessage(tick, time_us, mode == 0, frames)
 
 
-def encode_ack(tick: int) -> bytes:
-    return _ACK.pack(ACK_MAGIC, tick)
-
-
 @dataclass
 class VehicleState:
     name: str
@@ -133,7 +129,7 @@ def encode_state(s: VehicleState) -> bytes:
         STATE_MAGIC, 1, s.flags, s.tick, s.time_us, CONTROLLERS.index(s.controller), CABLE_MODES.index(s.cable_mode)
     )
     body = np.concatenate([s.x_Q, s.v_Q, s.x_L, s.v_L, s.q, s.omega, s.F, s.x_ref, s.error, [s.thrust]])
-    return head + bytes([len(raw)]) + raw + _STATE_BODY.pack(*body)
+    return head + bytes([len(raw)]) + raw + body.astype("<f8").tobytes()
 
 
 def decode_state(buf: bytes) -> VehicleState:

@@ -1,6 +1,7 @@
 """A scripted lockstep participant that flies every vehicle of a fleet up to a hover, with pymavlink and zenoh and
-no ground station: it takes part in lockstep (liveliness token gs/alive, one gs/ack per sim/clock tick), reads the
-vehicles' mocap frames, and sends each firmware attitude setpoints from a plain altitude PD. Everything it does
+no ground station: it takes part in lockstep (liveliness token gs/alive, then the lockstep link: one ACK per TICK),
+reads the vehicles' mocap frames from the ticks, and sends each firmware attitude setpoints from a plain altitude
+PD. Everything it does
 depends only on the tick and on what it received before that tick, so a lockstep run with it is reproducible.
 Used by the world's determinism test and by the launcher benchmark.
 """
@@ -8,9 +9,8 @@ Used by the world's determinism test and by the launcher benchmark.
 from __future__ import annotations
 
 import math
-import queue
 import socket
-import threading
+import time
 
 import numpy as np
 import zenoh
@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fleet import wire
 from fleet.bus import session_config
 from fleet.config import FleetConfig
+from interfaces import lockstep
 
 GRAVITY = 9.81
 
@@ -30,16 +31,10 @@ class ScriptedDriver:
         self.arm_tick = arm_tick
         prefix = cfg.zenoh.prefix
         self.session = zenoh.open(session_config(connect=[cfg.zenoh.endpoint]))
-        self.clock: queue.SimpleQueue = queue.SimpleQueue()
-        self._frames: list[wire.MocapFrame] = []
-        self.frames_received = 0
-        self._lock = threading.Lock()
-        self._subs = [
-            self.session.declare_subscriber(f"{prefix}/sim/clock", lambda s: self.clock.put(bytes(s.payload))),
-            self.session.declare_subscriber(f"{prefix}/mocap/frame", self._on_frame),
-        ]
-        self.ack = self.session.declare_publisher(f"{prefix}/gs/ack", congestion_control=zenoh.CongestionControl.BLOCK)
         self.token = self.session.liveliness().declare_token(f"{prefix}/gs/alive")
+        self.world = lockstep.address(cfg.zenoh.endpoint)
+        self.link = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.link.bind((self.world[0], 0))
         self.mav = mavlink.MAVLink(None, srcSystem=246, srcComponent=190)
         self.socks, self.targets = [], []
         for i, v in enumerate(cfg.vehicles):
@@ -57,36 +52,34 @@ class ScriptedDriver:
         self.acks = 0
         self.heights: list[np.ndarray] = []
 
-    def _on_frame(self, sample) -> None:
-        frame = wire.decode_mocap(bytes(sample.payload))
-        with self._lock:
-            self._frames.append(frame)
-            self.frames_received += 1
-
     def run(self, ticks: int, timeout: float = 60.0) -> None:
         while self.last_tick < ticks - 1:
-            clock = wire.decode_clock(self.clock.get(timeout=timeout))
-            tick = clock.tick
-            self._await_frames(clock.mocap_frames, timeout)
+            tick, frames = self._next_tick(timeout)
             if self.first_tick is None:
                 self.first_tick = tick
             if tick > self.last_tick:
-                self._act(tick - self.first_tick)
+                self._act(tick - self.first_tick, frames)
                 self.last_tick = tick
-            self.ack.put(wire.encode_ack(tick))  # (re-)acknowledge, also a repeated clock
+            self.link.sendto(lockstep.encode_ack(tick), self.world)  # (re-)acknowledge, also a repeated tick
             self.acks += 1
 
-    def _await_frames(self, total: int, timeout: float) -> None:
-        """Wait until every mocap frame published before the clock message has been received."""
-        import time
-
+    def _next_tick(self, timeout: float) -> tuple[int, list[wire.MocapFrame]]:
+        """The next TICK (JOIN every 100 ms until the first one arrives)."""
         deadline = time.monotonic() + timeout
-        while self.frames_received < total and time.monotonic() < deadline:
-            time.sleep(0.0001)
+        while time.monotonic() < deadline:
+            if self.first_tick is None:
+                self.link.sendto(lockstep.JOIN, self.world)
+            self.link.settimeout(
+                lockstep.REPUBLISH if self.first_tick is None else max(deadline - time.monotonic(), 0.01)
+            )
+            try:
+                clock, frames = lockstep.decode_tick(self.link.recv(65536))
+            except TimeoutError:
+                continue
+            return wire.decode_clock(clock).tick, [wire.decode_mocap(f) for f in frames]
+        raise TimeoutError(f"no tick from the world within {timeout:g} s")
 
-    def _act(self, tick: int) -> None:
-        with self._lock:
-            frames, self._frames = self._frames, []
+    def _act(self, tick: int, frames: list[wire.MocapFrame]) -> None:
         for frame in frames:
             for i, v in enumerate(self.cfg.vehicles):
                 if v.name in frame.names:
@@ -123,9 +116,7 @@ class ScriptedDriver:
 
     def close(self) -> None:
         self.token.undeclare()
-        for sub in self._subs:
-            sub.undeclare()
-        self.ack.undeclare()
         self.session.close()
+        self.link.close()
         for s in self.socks:
             s.close()

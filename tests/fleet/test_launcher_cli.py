@@ -75,7 +75,24 @@ async def _mavsdk_climb(port: int, yaw_deg: float) -> tuple[float, float]:
         return start.position.down_m, now.position.down_m
 
 
-def test_up_three_vehicles_mavsdk_flies_each_and_down_leaves_nothing_behind(tmp_path):
+def _world_stats(run_dir: Path) -> dict:
+    try:
+        return json.loads((run_dir / "world.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _wait_for_sim_time(run_dir: Path, seconds: float, timeout: float) -> dict:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        stats = _world_stats(run_dir)
+        if stats.get("sim_time", 0.0) >= seconds:
+            return stats
+        time.sleep(0.5)
+    raise AssertionError(f"the world did not reach t = {seconds} s in {timeout} s: {_world_stats(run_dir)}")
+
+
+def test_up_three_vehicles_survive_real_time_mavsdk_flies_each_after_20_s_and_down_leaves_nothing_behind(tmp_path):
     report = up_detached(tmp_path, "three_triangle.yaml")
     run_dir = Path(report["run"])
     try:
@@ -83,6 +100,8 @@ def test_up_three_vehicles_mavsdk_flies_each_and_down_leaves_nothing_behind(tmp_
         assert report["vehicles"]["q1"]["connect"].startswith("udpin://0.0.0.0:")
         for f in ("fleet.json", "pids.json", "ports.json", "world.log", "q1.log", "q2.log", "q3.log"):
             assert (run_dir / f).exists(), f
+        # Real time used to lose every vehicle of a 3-vehicle fleet at t ≈ 5 s: fly only after 20 s.
+        _wait_for_sim_time(run_dir, 20.0, timeout=60)
         yaws = {
             v["name"]: v["initial"]["yaw_deg"] for v in json.loads((run_dir / "fleet.json").read_text())["vehicles"]
         }
@@ -92,12 +111,18 @@ def test_up_three_vehicles_mavsdk_flies_each_and_down_leaves_nothing_behind(tmp_
 
         for down0, down1 in asyncio.run(all_three()):
             assert down1 < down0 - 0.5, f"altitude did not rise: down {down0:.2f} → {down1:.2f}"
-        status = fleet(tmp_path, "status", run_dir.name, "--json")
-        views = json.loads(status.stdout.strip().splitlines()[-1])["vehicles"]
+        status = json.loads(fleet(tmp_path, "status", run_dir.name, "--json").stdout.strip().splitlines()[-1])
+        views = status["vehicles"]
         # MAVSDK has let go by now, so each vehicle is still in offboard or already landing by the failsafe.
         assert all(v["armed"] and v["mode"] in ("offboard", "land") and v["position_enu"][2] > 0.5 for v in views), (
             views
         )
+        # The world's view after ≥ 24 s of real time: nobody dead; late replies measured 0.1-0.9 % of steps on an
+        # idle machine and ≤ 1.5 % with a busy-loop process alongside, bound 3 %.
+        world = _world_stats(run_dir)
+        assert world["sim_time"] >= 24.0 and world["dead"] == [] and not status["world"]["dead"], world
+        for name, v in world["vehicles"].items():
+            assert v["alive"] and v["late_fraction"] < 0.03, (name, v)
     finally:
         pids = _all_pids(run_dir)
         result = down(tmp_path, run_dir.name)
@@ -201,6 +226,30 @@ def test_two_fleets_run_at_once_each_flown_by_its_own_client(tmp_path):
     finally:
         down(tmp_path, Path(a["run"]).name)
         down(tmp_path, Path(b["run"]).name)
+
+
+def test_fleet_status_shows_a_vehicle_the_world_declared_dead_as_dead_while_its_link_is_up(tmp_path):
+    report = up_detached(tmp_path, "solo_cube.yaml")
+    run_dir = Path(report["run"])
+    try:
+        _wait_for_sim_time(run_dir, 1.0, timeout=30)
+        before = json.loads(fleet(tmp_path, "status", run_dir.name, "--json").stdout.strip().splitlines()[-1])
+        assert before["vehicles"][0]["world"]["alive"] and before["world"]["dead"] == [], before
+        firmware = json.loads((run_dir / "pids.json").read_text())["children"]["q1"]
+        os.kill(firmware, signal.SIGSTOP)  # silent for longer than the world's 2 s, then back
+        time.sleep(3.0)
+        os.kill(firmware, signal.SIGCONT)
+        time.sleep(1.5)
+        status = fleet(tmp_path, "status", run_dir.name, "--json")
+        obj = json.loads(status.stdout.strip().splitlines()[-1])
+        (view,) = obj["vehicles"]
+        assert view["heartbeat_age_s"] is not None and view["heartbeat_age_s"] < 1.5, view  # MAVLink says "fine"
+        assert not view["world"]["alive"] and view["world"]["dead_reason"] == "no HIL reply for 2 s", view
+        assert obj["world"]["dead"] == ["q1"] and not obj["world"]["stale"], obj["world"]
+        text = fleet(tmp_path, "status", run_dir.name).stdout
+        assert "DEAD (no HIL reply for 2 s)" in text, text
+    finally:
+        down(tmp_path, run_dir.name)
 
 
 def test_a_port_clash_is_reported_before_anything_starts(tmp_path):

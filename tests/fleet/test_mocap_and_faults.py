@@ -70,7 +70,6 @@ def test_wire_frames_round_trip():
     np.testing.assert_array_equal(back.quaternions, frame.quaternions)
     clock = wire.decode_clock(wire.encode_clock(42, 0.21, True, 17))
     assert (clock.tick, clock.lockstep, clock.mocap_frames) == (42, True, 17) and clock.time == pytest.approx(0.21)
-    assert wire.decode_ack(wire.encode_ack(99)) == 99
 
 
 def _lab():

@@ -211,7 +211,11 @@ def test_realtime_world_paces_itself_on_the_wall_clock(tmp_path):
     finally:
         run.stop()
     assert 0.9 < stats["real_time_factor"] < 1.05, stats
-    assert stats["late_steps"]["q1"] < 0.05 * stats["steps"]
+    # A late reply costs the vehicle 1.25 ms more of its last command. Measured: 0.1-1 % of steps on a quiet VM,
+    # up to 6 % while the host steals time from it; the bound is 10 %.
+    assert stats["late_steps"]["q1"] < 0.10 * stats["steps"], stats
+    # No ground station is waited for in real time; a physics step (~30 µs here) is far inside its 1.25 ms.
+    assert stats["phase_us"]["gs_wait"] == {} and stats["phase_us"]["physics"]["p50"] < 500, stats["phase_us"]
 
 
 def test_faults_scheduled_in_the_fleet_file_happen_at_their_time(tmp_path):

@@ -26,7 +26,7 @@ def simulated_lab(tmp_path: Path, fleet, name: str, world_args=(), options=None,
         cfg = cfg.model_copy(update=overrides)
     cfg = launcher.resolve(cfg, launcher.choose_offset(cfg, None), name)
     run = launcher.FleetRun.prepare(cfg, tmp_path / name, ["--wait-for-gs", "60", *world_args])
-    run.start(launcher.simulation_cpus(len(cfg.vehicles), cfg.clock == "lockstep"))
+    run.start()
     gs = None
     try:
         lab_file = tmp_path / name / "fleet.json"

@@ -35,7 +35,6 @@ def test_a_bridge_frame_encoded_here_is_read_by_the_world_decoder():
 def test_clock_messages_decode_with_their_frame_count():
     msg = wire.decode_clock(fleet_wire.encode_clock(17, 0.085, True, 9))
     assert (msg.tick, msg.time_us, msg.lockstep, msg.mocap_frames) == (17, 85_000, True, 9)
-    assert fleet_wire.decode_ack(wire.encode_ack(17)) == 17
 
 
 def test_vehicle_state_round_trips():

@@ -15,9 +15,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dynamics import quadrotor, so3
 from dynamics.integrators import rk4_step
+from vehicle_fw import attitude_control
 from vehicle_fw.attitude_control import AttitudeController, L1Gains
 
 H = 1.0 / 800.0  # s, firmware step
@@ -57,46 +59,58 @@ def sweep_final_errors(
 ) -> np.ndarray:
     """Ψ(R, I) after ``duration`` for every (true, reference) initial roll pair, desired attitude level (Fig. 3.7).
 
-    All cases are integrated together: the plant is vectorised, the controllers run one per case.
+    Each case has a controller of its own (the firmware's state record), reset to the reference roll.
     """
     pairs = [(a, b) for a in rolls_true_deg for b in rolls_ref_deg]
     n = len(pairs)
     J_true = true_inertia(added_mass)
     J_true_inv = np.linalg.inv(J_true)
-    controllers = []
+    states, configs = [], []
     R = np.empty((n, 3, 3))
     W = np.zeros((n, 3))
     for i, (roll, roll_ref) in enumerate(pairs):
         R[i] = so3.from_euler_zyx(math.radians(roll), 0.0, 0.0)
         ctl = AttitudeController(NOMINAL.inertia, gains)
         ctl.reset(so3.from_euler_zyx(math.radians(roll_ref), 0.0, 0.0), np.zeros(3))
-        controllers.append(ctl)
-    zero, eye = np.zeros(3), np.eye(3)
+        states.append(ctl._st)
+        configs.append(ctl._cfg)
+    # Each case is integrated with the firmware's own compiled controller (what AttitudeController.moment calls)
+    # in one compiled loop: 361 Python controller calls and numpy's per-call overhead would cost ~20 s a sweep.
     weight = np.array([0.0, 0.0, -added_mass * quadrotor.GRAVITY])
-
-    def rates(R, W, M):
-        torque = M - np.cross(W, W @ J_true.T) + np.cross(ADDED_AT, np.einsum("nji,j->ni", R, weight))
-        return np.einsum("nij,njk->nik", R, _hat(W)), torque @ J_true_inv.T
-
-    for _ in range(round(duration / H)):
-        M = np.array([c.moment(R[i], W[i], eye, zero, zero, H) for i, c in enumerate(controllers)])
-        k1 = rates(R, W, M)
-        k2 = rates(R + 0.5 * H * k1[0], W + 0.5 * H * k1[1], M)
-        k3 = rates(R + 0.5 * H * k2[0], W + 0.5 * H * k2[1], M)
-        k4 = rates(R + H * k3[0], W + H * k3[1], M)
-        R = R + (H / 6) * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        W = W + (H / 6) * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        U, _, Vt = np.linalg.svd(R)
-        R = U @ Vt
-    psi = 0.5 * (3.0 - np.trace(R, axis1=1, axis2=2))
+    psi = _final_errors(
+        np.concatenate(states), np.concatenate(configs), R, W, J_true, J_true_inv, ADDED_AT, weight, H,
+        round(duration / H),
+    )  # fmt: skip
     return psi.reshape(len(rolls_true_deg), len(rolls_ref_deg))
 
 
-def _hat(W: np.ndarray) -> np.ndarray:
-    S = np.zeros((W.shape[0], 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -W[:, 2], W[:, 1], -W[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = W[:, 2], -W[:, 1], W[:, 0]
-    return S
+@njit(cache=True)
+def _rates(R, W, M, J, J_inv, r, weight):
+    """Ṙ = R Ω^, Ω̇ = J⁻¹(M − Ω × JΩ + r × Rᵀ m g): the plant with the added mass's weight at r (body)."""
+    torque = M - np.cross(W, J @ W) + np.cross(r, R.T @ weight)
+    W_hat = np.array([[0.0, -W[2], W[1]], [W[2], 0.0, -W[0]], [-W[1], W[0], 0.0]])
+    return R @ W_hat, J_inv @ torque
+
+
+@njit(cache=True)
+def _final_errors(states, configs, R0, W0, J, J_inv, r, weight, h, steps):
+    """Ψ(R, I) after ``steps`` steps of length h [s] for each case i: the controller of record i drives the plant
+    from (R0[i], W0[i]) towards the level attitude at rest; RK4 with a zero-order hold, projected back onto SO(3)."""
+    eye, zero = np.eye(3), np.zeros(3)
+    psi = np.empty(R0.shape[0])
+    for i in range(R0.shape[0]):
+        R, W = R0[i].copy(), W0[i].copy()
+        for _ in range(steps):
+            M = attitude_control.moment(states[i : i + 1], configs[i : i + 1], R, W, eye, zero, zero, h)
+            a1, b1 = _rates(R, W, M, J, J_inv, r, weight)
+            a2, b2 = _rates(R + 0.5 * h * a1, W + 0.5 * h * b1, M, J, J_inv, r, weight)
+            a3, b3 = _rates(R + 0.5 * h * a2, W + 0.5 * h * b2, M, J, J_inv, r, weight)
+            a4, b4 = _rates(R + h * a3, W + h * b3, M, J, J_inv, r, weight)
+            R = R + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            W = W + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            R = 0.5 * R @ (3.0 * eye - R.T @ R)  # one Newton-Schulz step to the nearest rotation (error ~h⁵ here)
+        psi[i] = 0.5 * (3.0 - np.trace(R))
+    return psi
 
 
 @dataclass

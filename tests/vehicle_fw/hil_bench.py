@@ -56,7 +56,7 @@ class HilBench:
         self.late = 0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", hil_port or 4560 + instance))
-        self.sock.settimeout(5.0)
+        self.sock.settimeout(0.1)  # short, so a stopped bench's thread notices within 0.1 s
         self.mav = mavlink.MAVLink(None, srcSystem=instance, srcComponent=200)
         self.parser = mavlink.MAVLink(None, srcSystem=instance, srcComponent=200)
         self.firmware_addr: tuple[str, int] | None = None
@@ -137,7 +137,9 @@ class HilBench:
             try:
                 data, _ = self.sock.recvfrom(2048)
             except TimeoutError:
-                break
+                if self._stop.is_set():
+                    break
+                continue
             for msg in self.parser.parse_buffer(data) or []:
                 if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec == t_us:
                     self.commands = np.array(msg.controls[:4])

@@ -1,0 +1,65 @@
+"""The ground station's end of the lockstep link (interfaces.lockstep): ticks from the world, acknowledgements back.
+
+One UDP socket, sending to the world's lockstep address (the host and port number of the lab's zenoh endpoint).
+Until the first tick arrives it sends JOIN every REPUBLISH seconds; afterwards the world sends each tick to where the
+ACKs come from. A datagram that is not a tick is counted and dropped.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+from groundstation.links import wire
+from interfaces import lockstep
+
+
+class GroundLockstepLink:
+    def __init__(self, endpoint: str):
+        self.world = lockstep.address(endpoint)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind((self.world[0], 0))
+        self.malformed = 0
+        self._joined = False
+        self._next_join = 0.0
+
+    def receive(self, timeout: float) -> tuple[wire.ClockMessage, list[wire.MocapFrame]] | None:
+        """The next tick (its clock and the mocap frames due by it) within ``timeout`` [s] of wall time, or None.
+        Before the first one, JOIN goes out every REPUBLISH seconds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            now = time.monotonic()
+            if not self._joined and now >= self._next_join:
+                self._send(lockstep.JOIN)
+                self._next_join = now + lockstep.REPUBLISH
+            left = deadline - now
+            if left <= 0:
+                return None
+            self.sock.settimeout(left if self._joined else min(left, max(self._next_join - now, 1e-3)))
+            try:
+                data = self.sock.recv(65536)
+            except (TimeoutError, BlockingIOError, InterruptedError):
+                continue
+            except OSError:
+                return None
+            try:
+                clock, frames = lockstep.decode_tick(data)
+                message = wire.decode_clock(clock), [wire.decode_mocap(f) for f in frames]
+            except (lockstep.LockstepError, wire.WireError):
+                self.malformed += 1
+                continue
+            self._joined = True
+            return message
+
+    def ack(self, tick: int) -> None:
+        self._send(lockstep.encode_ack(tick))
+
+    def _send(self, datagram: bytes) -> None:
+        try:
+            self.sock.sendto(datagram, self.world)
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        self.sock.close()
