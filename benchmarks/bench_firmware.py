@@ -9,7 +9,7 @@
    /proc/<pid>/schedstat (time on a CPU, so syscalls and the Python loop included, waiting excluded), and the
    round trip HIL_SENSOR → HIL_ACTUATOR_CONTROLS seen from the world's side.
 
-Run: `.venv/bin/python benchmarks/bench_firmware.py [--steps N]`. Budget (DESIGN.md §9): the whole per-step path
+Run: `.venv/bin/python benchmarks/bench_firmware.py [--steps N]`. Budget (architecture.md §9): the whole per-step path
 ≤ 25 µs CPU (aim ≤ 10 µs).
 """
 

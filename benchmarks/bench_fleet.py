@@ -5,26 +5,22 @@
    statistics.
 2. Real-time mode: the firmwares' HIL step period and its jitter (p50/p99 of |period − median|), with 3 vehicles.
 
-Run: `.venv/bin/python benchmarks/bench_fleet.py [--seconds S]`. Budget (DESIGN.md §9): lockstep ≥ 2× real time for
-the 3-drone grasp-and-carry (this benchmark has no ground station, so it bounds that figure from above); real-time
-firmware jitter p99 ≤ 0.5 ms.
+Run: `.venv/bin/python benchmarks/bench_fleet.py [--seconds S]`. Budget (architecture.md §9): lockstep ≥ 2× real
+time for the 3-drone grasp-and-carry (this benchmark has no ground station, so it bounds that figure from above);
+real-time firmware jitter p99 ≤ 0.5 ms.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from fleet import launcher  # noqa: E402
-from fleet.config import FleetConfig  # noqa: E402
-from tests.fleet.scripted_driver import ScriptedDriver  # noqa: E402
+from fleet import launcher
+from fleet.config import FleetConfig
+from fleet.scripted_driver import ScriptedDriver
 
 
 def fleet_of(n: int) -> FleetConfig:

@@ -8,27 +8,23 @@ VEKF updates, telemetry decoding, the controllers, the CBF-QP, the MAVLink sends
     6 drones   hovering their grippers with GeoPD, CBF-QP over the 15 pairs
 
 Then the solve times of the VMPC (horizon 20) and of the allocation QP, measured inside the same runs.
-Run: `.venv/bin/python benchmarks/bench_groundstation.py [--seconds S]`. Budget (DESIGN.md §9): the 3-drone tick
+Run: `.venv/bin/python benchmarks/bench_groundstation.py [--seconds S]`. Budget (architecture.md §9): the 3-drone tick
 ≤ 1.5 ms median and ≤ 4 ms p99; one VMPC solve ≤ 1 ms median.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from dynamics.trajectories import Hold, SinusoidalSpline  # noqa: E402
-from fleet.config import FleetConfig  # noqa: E402
-from groundstation.control.cbf import CbfParams  # noqa: E402
-from groundstation.engine import GroundStationOptions, TickStats  # noqa: E402
-from tests.groundstation.lab_run import grasp, simulated_lab, take_off  # noqa: E402
+from dynamics.trajectories import Hold, SinusoidalSpline
+from fleet.closed_loop import grasp, simulated_lab, take_off
+from fleet.config import FleetConfig
+from groundstation.control.cbf import CbfParams
+from groundstation.engine import GroundStationOptions, TickStats
 
 
 def grid(n: int) -> FleetConfig:

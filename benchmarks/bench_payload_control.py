@@ -10,14 +10,10 @@ Run: `.venv/bin/python benchmarks/bench_payload_control.py` (about 3 minutes on 
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from tests.groundstation.lab_run import track_load  # noqa: E402
+from fleet.closed_loop import track_load
 
 CONTROLLERS = (("F_ff", "feedforward"), ("GeoPD", "geopd"), ("VMPC", "vmpc"))
 

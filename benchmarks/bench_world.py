@@ -1,7 +1,7 @@
 """World step cost: one 800 Hz firmware period of the lab (rotor model, MuJoCo substeps, magnets, IMU, mocap
 sampling) for the shipped fleets, in process (no sockets), µs per step.
 
-Run: `.venv/bin/python benchmarks/bench_world.py`. Budget (DESIGN.md §9): ≤ 150 µs median, 3 drones + payload.
+Run: `.venv/bin/python benchmarks/bench_world.py`. Budget (architecture.md §9): ≤ 150 µs median, 3 drones + payload.
 """
 
 from __future__ import annotations

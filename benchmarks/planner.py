@@ -18,20 +18,16 @@ Run: `.venv/bin/python benchmarks/planner.py [--repeats 10] [--trials 20] [--max
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from groundstation.planning import problem_file  # noqa: E402
-from groundstation.planning.astar import astar_path  # noqa: E402
-from groundstation.planning.collocation import solve  # noqa: E402
-from groundstation.planning.guess import polyline_guess  # noqa: E402
-from groundstation.planning.problem import (  # noqa: E402
+from groundstation.planning import problem_file
+from groundstation.planning.astar import astar_path
+from groundstation.planning.collocation import solve
+from groundstation.planning.guess import polyline_guess
+from groundstation.planning.problem import (
     TABLE_5_1,
     BoundaryState,
     ObstacleFormulation,
@@ -39,6 +35,8 @@ from groundstation.planning.problem import (  # noqa: E402
     SolverSettings,
     Task,
 )
+
+ROOT = Path(__file__).resolve().parents[1]
 
 S_LOWER, S_UPPER = np.array([-1.5, -1.5, 0.0]), np.array([1.5, 1.5, 2.0])
 W_LOWER, W_UPPER = np.array([-1.5, -3.0, 0.0]), np.array([1.5, 3.0, 2.0])

@@ -24,18 +24,15 @@ import tempfile
 import time
 from pathlib import Path
 
+import bench_firmware
+import bench_fleet
+import bench_groundstation
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(HERE))
 
-import bench_firmware  # noqa: E402
-import bench_fleet  # noqa: E402
-import bench_groundstation  # noqa: E402
-
-FLEET = str(ROOT / ".venv" / "bin" / "fleet")
+FLEET = str(Path(sys.executable).with_name("fleet"))  # the fleet CLI of the interpreter running this
 MISSIONS = ("triangle_cbf", "single_grasp", "two_drone_plank", "l1_offset_mass")
 WINDOW = 8.0  # s between reads of a firmware's stats file (its ring holds 8192 steps, 10.2 s)
 

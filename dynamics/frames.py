@@ -1,6 +1,6 @@
 """Conversions between Skyhook's internal frames (world ENU, body FLU) and MAVLink's (local NED, body FRD).
 
-DESIGN.md §4. Everything inside Skyhook is ENU/FLU; every MAVLink edge converts with these functions and nothing
+architecture.md §4. Everything inside Skyhook is ENU/FLU; every MAVLink edge converts with these functions and nothing
 else does:
 
     p_NED = (y, x, −z)                        world vectors (positions, velocities, forces)

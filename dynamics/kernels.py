@@ -3,7 +3,7 @@
 
 The reference implementations, with their equations and documentation, are those modules, in numpy; this module
 repeats the few that run every step because numpy's per-call overhead makes a pure-numpy firmware step ~300 µs
-against a budget of 25 µs (DESIGN.md §9). ``tests/dynamics/test_kernels.py`` checks every function here against
+against a budget of 25 µs (architecture.md §9). ``tests/dynamics/test_kernels.py`` checks every function here against
 its twin on random inputs, so the two cannot drift apart.
 
 All functions take and return float64 arrays (3,), (4,) or (3, 3) (quaternions (w, x, y, z)); none allocates more

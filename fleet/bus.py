@@ -1,7 +1,7 @@
-"""The world's zenoh edge (DESIGN.md §6): one peer session, listening on the run's endpoint, no scouting.
+"""The world's zenoh edge (architecture.md §6): one peer session, listening on the run's endpoint, no scouting.
 
 Keys, under ``<prefix>/`` (the fleet file's ``zenoh.prefix``, e.g. ``skyhook/<run>``):
-    mocap/frame          published, every mocap frame (fleet.wire)
+    mocap/frame          published, every mocap frame (interfaces.wire)
     sim/clock            published, every ground-station tick (5 ms)
     sim/truth            published, every tick; evaluation and metrics only
     sim/event            published, JSON, attach / release / break / fault / vehicle_dead / gs_lost ...
@@ -19,17 +19,16 @@ import threading
 
 import zenoh
 
-
-def session_config(listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", '"peer"')
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-    cfg.insert_json5("scouting/gossip/enabled", "false")
-    if listen:
-        cfg.insert_json5("listen/endpoints", json.dumps(listen))
-    if connect:
-        cfg.insert_json5("connect/endpoints", json.dumps(connect))
-    return cfg
+from interfaces.zenoh_session import (
+    GS_ALIVE,
+    MOCAP_FRAME,
+    SIM_CLOCK,
+    SIM_EVENT,
+    SIM_FAULT,
+    SIM_TRUTH,
+    key,
+    session_config,
+)  # fmt: skip
 
 
 class WorldBus:
@@ -38,19 +37,20 @@ class WorldBus:
         self.session = zenoh.open(session_config(listen=[endpoint]))
         block = zenoh.CongestionControl.BLOCK
         self._pub = {
-            key: self.session.declare_publisher(f"{self.prefix}/{key}", congestion_control=block)
-            for key in ("mocap/frame", "sim/clock", "sim/truth", "sim/event")
+            name: self.session.declare_publisher(key(self.prefix, name), congestion_control=block)
+            for name in (MOCAP_FRAME, SIM_CLOCK, SIM_TRUTH, SIM_EVENT)
         }
         self.gs_present = threading.Event()
         self.gs_generation = 0  # incremented each time a ground station (re)registers
         self.fault_requests: queue.SimpleQueue = queue.SimpleQueue()
         self._subs = [
-            self.session.liveliness().declare_subscriber(f"{self.prefix}/gs/alive", self._on_alive, history=True),
+            self.session.liveliness().declare_subscriber(key(self.prefix, GS_ALIVE), self._on_alive, history=True),
         ]
-        self._queryable = self.session.declare_queryable(f"{self.prefix}/sim/fault/*", self._on_fault_query)
+        self._queryable = self.session.declare_queryable(key(self.prefix, SIM_FAULT, "*"), self._on_fault_query)
 
-    def publish(self, key: str, payload: bytes) -> None:
-        self._pub[key].put(payload)
+    def publish(self, name: str, payload: bytes) -> None:
+        """Put ``payload`` on ``name`` (MOCAP_FRAME, SIM_CLOCK, SIM_TRUTH or SIM_EVENT)."""
+        self._pub[name].put(payload)
 
     # --- ground station -------------------------------------------------------------------------------------------
     def _on_alive(self, sample) -> None:

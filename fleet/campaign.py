@@ -24,7 +24,7 @@ import yaml
 
 from fleet import launcher, runs
 from fleet.mission_run import EXIT_INVALID, validate
-from groundstation.config_source import ConfigError
+from interfaces.config_source import ConfigError
 
 
 def trial_mission(mission_path: Path, fleet_data: dict, k: int, seed: int, spread: float, rng) -> dict:

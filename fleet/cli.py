@@ -79,7 +79,7 @@ def _indent(text: str) -> str:
 
 def _load_fleet(path: str):
     from fleet.fleet_file import load
-    from groundstation.config_source import ConfigError
+    from interfaces.config_source import ConfigError
 
     try:
         return load(path), None
@@ -523,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="lockstep: wall seconds to wait for a ground station to register before the first step",
     )
-    w.add_argument("--truth-log", help="write every truth frame here (length-prefixed fleet.wire frames)")
+    w.add_argument("--truth-log", help="write every truth frame here (u32 length, then the sim/truth payload)")
     w.add_argument("--stats-file", help="write loop statistics (JSON) here every 5 s and at exit")
     w.add_argument("--no-zenoh", action="store_true", help="run without publishing on zenoh")
     w.add_argument("--log-level", default="INFO")

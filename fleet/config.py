@@ -1,4 +1,4 @@
-"""The fleet file: the simulated lab's vehicles and world, validated with pydantic (DESIGN.md §1–§2, §6–§7).
+"""The fleet file: the simulated lab's vehicles and world, validated with pydantic (architecture.md §1–§2, §6–§7).
 
     vehicles:            one entry per drone: airframe, IMU, cable, gripper, initial pose, MAVLink ports
     world:               ground, box obstacles, payloads with their steel plates, mocap, scheduled faults
@@ -8,8 +8,10 @@ Units are SI (m, kg, s, N, rad unless a field says deg). Positions are in the wo
 positions are in the payload's body frame. Defaults describe the lab of dissertation §6.6 (≈750 g quadrotors,
 110 g electromagnets of 200 N capacity, 10 cm steel plates, a 150 g cube and a 1.82 m plank).
 
-All models forbid unknown keys. :func:`check` adds the problems that need more than one field (duplicate names,
-a cable that cannot reach, clashing ports, a vehicle that cannot lift its gripper) with the path of each.
+Each model extends the shared lab schema (:mod:`interfaces.lab`, what the ground station reads too) with the
+simulated lab's physics, and forbids unknown keys. :func:`check` adds the problems that need more than one field
+(duplicate names, a cable that cannot reach, clashing ports, a vehicle that cannot lift its gripper) with the path
+of each.
 Loading from YAML with file/line positions is :func:`fleet.fleet_file.load`.
 """
 
@@ -19,24 +21,26 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from dynamics import rigid_payload
 from dynamics.quadrotor import GRAVITY
-from vehicle_fw.params import SPEC_BY_NAME
+from interfaces import lab
+from interfaces.firmware_params import SPEC_BY_NAME
 
 Vec3 = tuple[float, float, float]
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 
 
+STRICT = ConfigDict(extra="forbid", frozen=True)
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
 
-class Motor(Strict):
-    max_thrust: Positive = 5.0  # N per motor
-    time_constant: Positive = 0.03  # s
+class Motor(lab.Motor):
+    model_config = STRICT
     thrust_coefficient: Positive = 5.0e-6  # N/(rad/s)²
     torque_coefficient: Positive = 8.0e-8  # N·m/(rad/s)²
 
@@ -46,8 +50,8 @@ def _inertia_matrix(value) -> np.ndarray:
     return np.diag(arr) if arr.shape == (3,) else arr
 
 
-class Airframe(Strict):
-    mass: Positive = 0.75  # kg
+class Airframe(lab.Airframe):
+    model_config = STRICT
     inertia: tuple[float, float, float] | tuple[Vec3, Vec3, Vec3] = (4.5e-3, 4.5e-3, 8.0e-3)  # kg·m², diag or 3×3
     arm_length: Positive = 0.16  # m, centre to rotor hub
     size: Vec3 = (0.24, 0.24, 0.06)  # m, collision box of the frame
@@ -82,35 +86,26 @@ class Imu(Strict):
     accel_bias_sigma: NonNegative = 0.03  # m/s²
 
 
-class Cable(Strict):
-    length: Positive = 0.8  # m
-    attachment: Vec3 = (0.0, 0.0, -0.03)  # m, on the quadrotor, body frame (default: bottom of the frame)
+class Cable(lab.Cable):
+    model_config = STRICT
 
 
-class Gripper(Strict):
-    mass: Positive = 0.11  # kg (§6.6)
-    size: Vec3 = (0.05, 0.05, 0.04)  # m, the electromagnet's box; its bottom face is the magnet
+class Gripper(lab.Gripper):
+    model_config = STRICT
     capacity: Positive = 200.0  # N, largest pull the magnet holds (§6.6)
     offset: Vec3 = (-0.3, 0.0, 0.0)  # m, initial gripper position relative to the vehicle, on the ground
 
 
-class Pose(Strict):
-    position: Vec3  # m, world; for a vehicle the centre of mass, for a payload its centre
-    yaw_deg: float = 0.0  # deg, about world +z (ENU: 0 = east)
+class Pose(lab.Pose):
+    model_config = STRICT
 
 
-class MavlinkPorts(Strict):
-    sysid: int | None = Field(default=None, ge=1, le=250)
-    host: str = "127.0.0.1"
-    mav_port: int | None = Field(default=None, ge=1, le=65535)  # firmware binds (default 14580+i)
-    api_port: int | None = Field(default=None, ge=1, le=65535)  # ground station / MAVSDK (default 14540+i)
-    gcs_port: int = Field(default=14550, ge=1, le=65535)  # QGroundControl / MAVProxy
-    hil_port: int | None = Field(default=None, ge=1, le=65535)  # world ↔ firmware (default 4560+i)
-    profile: Literal["px4", "ardupilot"] = "px4"  # how the ground station drives the autopilot (DESIGN.md §5)
+class MavlinkPorts(lab.Mavlink):
+    model_config = STRICT
 
 
-class Vehicle(Strict):
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
+class Vehicle(lab.Vehicle):
+    model_config = STRICT
     airframe: Airframe = Airframe()
     imu: Imu = Imu()
     cable: Cable = Cable()
@@ -120,49 +115,15 @@ class Vehicle(Strict):
     params: dict[str, float] = Field(default_factory=dict)  # firmware parameter overrides
 
 
-class Plate(Strict):
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
-    position: Vec3  # m, centre of the plate's outer face, payload body frame
-    size: tuple[Positive, Positive] = (0.1, 0.1)  # m (§6.6: 10 cm × 10 cm steel plates)
-    thickness: Positive = 0.002  # m
+class Plate(lab.Plate):
+    model_config = STRICT
 
 
-class Payload(Strict):
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
-    shape: Literal["cube", "plank", "triangle", "box"]
-    size: Vec3 | None = None  # m; cube: edge×3, plank: length, width, thickness, triangle: side, -, thickness
-    mass: Positive | None = None  # kg
-    inertia: tuple[float, float, float] | None = None  # kg·m² about the centre, body axes; from geometry if omitted
+class Payload(lab.Payload):
+    model_config = STRICT
     plates: list[Plate] | None = None  # default per shape
     initial: Pose
     friction: Positive = 0.8
-
-    @model_validator(mode="after")
-    def _sizes(self):
-        if self.size is not None and min(self.size) <= 0:
-            raise ValueError("size must be positive in every direction")
-        return self
-
-    @property
-    def dimensions(self) -> Vec3:
-        return self.size or rigid_payload.DEFAULT_SIZE[self.shape]
-
-    @property
-    def total_mass(self) -> float:
-        return self.mass or rigid_payload.DEFAULT_MASS[self.shape]
-
-    @property
-    def inertia_diagonal(self) -> np.ndarray:
-        """Body-frame principal inertia: given, or from the shape (:func:`dynamics.rigid_payload.shape_inertia`)."""
-        if self.inertia is not None:
-            return np.asarray(self.inertia, dtype=float)
-        return rigid_payload.shape_inertia(self.shape, self.dimensions, self.total_mass)
-
-    @property
-    def plate_list(self) -> list[Plate]:
-        if self.plates is not None:
-            return self.plates
-        return [Plate(name=n, position=pos) for n, pos in rigid_payload.default_plates(self.shape, self.dimensions)]
 
 
 class Obstacle(Strict):
@@ -172,16 +133,13 @@ class Obstacle(Strict):
     yaw_deg: float = 0.0
 
 
-class Mocap(Strict):
-    rate: Positive = 100.0  # Hz
+class Mocap(lab.Mocap):
+    model_config = STRICT
     position_noise: NonNegative = 0.0005  # m, σ per axis
     attitude_noise_deg: NonNegative = 0.1  # deg, σ of the rotation-vector noise per axis
     latency: NonNegative = 0.005  # s, from measurement to publication
     dropout: Annotated[float, Field(ge=0, le=1)] = 0.0  # probability that a body is missing from a frame
     tracked: list[str] | None = None  # body names; default: every vehicle, gripper and payload
-    # Who sends each vehicle its own pose (ODOMETRY): the world, over the HIL link, as a mocap system wired to the
-    # drones would; the ground station, over MAVLink at 50 Hz, as in the real lab; or nobody (no position fix).
-    forward: Literal["world", "groundstation", "off"] = "world"
 
 
 class Fault(Strict):
@@ -199,7 +157,8 @@ class Fault(Strict):
     bodies: list[str] | None = None  # (mocap_dropout), default all
 
 
-class World(Strict):
+class World(lab.World):
+    model_config = STRICT
     ground_friction: Positive = 0.8
     obstacles: list[Obstacle] = Field(default_factory=list)
     payloads: list[Payload] = Field(default_factory=list)
@@ -207,40 +166,18 @@ class World(Strict):
     faults: list[Fault] = Field(default_factory=list)
 
 
-class Zenoh(Strict):
-    endpoint: str = "tcp/127.0.0.1:7447"
-    prefix: str = Field(default="skyhook/default", pattern=r"^[A-Za-z0-9_\-/]+$")
+class Zenoh(lab.Zenoh):
+    model_config = STRICT
 
 
-class FleetConfig(Strict):
-    name: str = "fleet"
+class FleetConfig(lab.Lab):
+    """A simulated lab: the shared lab (:mod:`interfaces.lab`) with its physics."""
+
+    model_config = STRICT
     vehicles: list[Vehicle] = Field(min_length=1)
     world: World = World()
-    clock: Literal["lockstep", "realtime"] = "lockstep"
     seed: int = 0
     zenoh: Zenoh = Zenoh()
-
-    def ports(self, index: int) -> dict[str, int]:
-        """MAVLink identity and ports of vehicle ``index`` (0-based), defaults from DESIGN.md §5."""
-        i = index + 1
-        m = self.vehicles[index].mavlink
-        return {
-            "sysid": m.sysid or i,
-            "mav_port": m.mav_port or 14580 + i,
-            "api_port": m.api_port or 14540 + i,
-            "gcs_port": m.gcs_port,
-            "hil_port": m.hil_port or 4560 + i,
-        }
-
-    def vehicle_index(self, name: str) -> int:
-        return next(i for i, v in enumerate(self.vehicles) if v.name == name)
-
-    def body_names(self) -> list[str]:
-        names = []
-        for v in self.vehicles:
-            names += [v.name, f"{v.name}_gripper"]
-        names += [p.name for p in self.world.payloads]
-        return names
 
 
 def check(cfg: FleetConfig) -> list[tuple[tuple, str]]:

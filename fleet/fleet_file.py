@@ -9,8 +9,8 @@ import json
 from pathlib import Path
 
 from fleet.config import FleetConfig, check
-from groundstation.config_source import ConfigError, ConfigSource
-from groundstation.config_source import load as load_yaml
+from interfaces.config_source import ConfigError, ConfigSource
+from interfaces.config_source import load as load_yaml
 
 
 def from_source(source: ConfigSource, data=None, prefix: tuple = ()) -> FleetConfig:

@@ -1,4 +1,4 @@
-"""The world's side of the PX4-style HIL link to every firmware (interfaces.hil; DESIGN.md §2, §7).
+"""The world's side of the PX4-style HIL link to every firmware (interfaces.hil; architecture.md §2, §7).
 
 The world binds UDP 4560+i for vehicle i and learns the firmware's address from its HEARTBEAT. Each step it sends
 HIL_SENSOR (time_usec = simulated time, gyro and specific force in body FRD) and, when due, the vehicle's own mocap

@@ -1,7 +1,7 @@
 """Starting and stopping a simulated fleet as real processes: one world and one `vehicle-fw` per vehicle.
 
 A run lives in ``runs/<timestamp>-<name>/``: the resolved configuration (``fleet.json``: every port filled in), each
-vehicle's firmware parameters, one log per process, ``pids.json`` and ``ports.json``. Ports come from DESIGN.md §5
+vehicle's firmware parameters, one log per process, ``pids.json`` and ``ports.json``. Ports come from architecture.md §5
 plus a per-run offset, chosen automatically (the first block where every port is free) or given; a clash is
 reported before anything starts. Every child runs in its own process group and is stopped with SIGTERM, then
 SIGKILL after a grace period, so nothing is left behind.
@@ -25,8 +25,8 @@ import yaml
 
 from fleet.config import FleetConfig
 from fleet.fleet_file import write_resolved
+from interfaces.ports import ZENOH_BASE_PORT
 
-ZENOH_BASE_PORT = 7447
 OFFSET_STEP = 100  # automatic offsets try 0, 100, 200, … so several fleets can share a machine
 MAX_OFFSET = 5000
 

@@ -1,5 +1,5 @@
 """`fleet run MISSION.yaml`: a simulated fleet, a ground station and a mission, started and stopped together
-(DESIGN.md §2, §8).
+(architecture.md §2, §8).
 
 1. The mission (the ground station's schema) and its fleet (the fleet's strict schema) are validated; any problem
    is printed with its file, line and path and nothing starts (exit 2).
@@ -24,7 +24,7 @@ import threading
 from pathlib import Path
 
 from fleet import fleet_file, launcher, runs
-from groundstation.config_source import ConfigError
+from interfaces.config_source import ConfigError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
 

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from fleet.config import Mocap
-from fleet.wire import MocapFrame
+from interfaces.wire import MocapFrame
 
 
 class MocapEmulator:
@@ -61,9 +61,7 @@ class MocapEmulator:
         out_names = [self.names[k] for k in idx]
         out_p = positions[idx] + noise_p[idx]
         out_q = _rotate(quaternions[idx], noise_att[idx])
-        frame = MocapFrame(
-            self.seq, t_us * 1e-6, out_names, np.array(out_p).reshape(-1, 3), np.array(out_q).reshape(-1, 4)
-        )
+        frame = MocapFrame(self.seq, t_us, out_names, np.array(out_p).reshape(-1, 3), np.array(out_q).reshape(-1, 4))
         self.seq += 1
         self.pending.append((t_us + self.latency_us, frame))
         self.forwarding.append((t_us + self.latency_us, frame))

@@ -1,5 +1,5 @@
 """The world process: owns simulated time, steps the lab's physics, serves each firmware its HIL link, publishes
-mocap, truth and the clock on zenoh, applies faults (DESIGN.md §2, §6, §7).
+mocap, truth and the clock on zenoh, applies faults (architecture.md §2, §6, §7).
 
 Lockstep (default): the world advances only when every live firmware has answered the current HIL_SENSOR, and,
 while a ground station is registered (liveliness token ``gs/alive``), when it has acknowledged the previous tick.
@@ -38,7 +38,6 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet import wire
 from fleet.bus import WorldBus
 from fleet.config import FleetConfig
 from fleet.faults import FaultEngine
@@ -46,7 +45,8 @@ from fleet.hil import HilLinks
 from fleet.lockstep import WorldLockstepLink
 from fleet.mocap import MocapEmulator
 from fleet.physics import FIRMWARE_STEP, Event, LabPhysics
-from interfaces import lockstep, scheduling
+from interfaces import lockstep, scheduling, wire
+from interfaces import zenoh_session as zs
 
 log = logging.getLogger("fleet.world")
 
@@ -273,21 +273,21 @@ class World:
     def _publish_tick(self, k: int, t_k: float, frames: list[wire.MocapFrame]) -> None:
         """Tick k to the lockstep ground station (the lockstep link) and to everyone else (zenoh)."""
         self._mocap_published += len(frames)
-        clock = wire.encode_clock(k, t_k, not self.realtime, self._mocap_published)
+        clock = wire.encode_clock(wire.Clock(k, round(t_k * 1e6), not self.realtime, self._mocap_published))
         encoded = [wire.encode_mocap(frame) for frame in frames]
         if self.link is not None:
             self._last_tick = lockstep.encode_tick(clock, encoded)
             self.link.send(self._last_tick)
         if self.bus:
             for frame in encoded:
-                self.bus.publish("mocap/frame", frame)
-            self.bus.publish("sim/clock", clock)
+                self.bus.publish(zs.MOCAP_FRAME, frame)
+            self.bus.publish(zs.SIM_CLOCK, clock)
 
     def _publish_truth(self, encoded_truth: bytes) -> None:
         if self.truth_file:
             self.truth_file.write(struct.pack("<I", len(encoded_truth)) + encoded_truth)
         if self.bus:
-            self.bus.publish("sim/truth", encoded_truth)
+            self.bus.publish(zs.SIM_TRUTH, encoded_truth)
 
     # --- one firmware step -------------------------------------------------------------------------------------------
     def step(self, sync: bool = False) -> None:
@@ -351,7 +351,7 @@ class World:
             for k, name in enumerate(frame.names):
                 i = index.get(name)
                 if i is not None:
-                    self.hil.send_odometry(i, round(frame.stamp * 1e6), frame.positions[k], frame.quaternions[k])
+                    self.hil.send_odometry(i, frame.stamp_us, frame.positions[k], frame.quaternions[k])
 
     def _collect(self, waiting: np.ndarray, t_us: int) -> None:
         """Lockstep: until every waiting vehicle answered t_us (or is declared dead). Realtime: until the step's
@@ -403,7 +403,7 @@ class World:
         payload = {"t": round(event.t, 6), "kind": event.kind, "vehicle": event.vehicle, **event.detail}
         log.info("event %s", json.dumps(payload))
         if self.bus:
-            self.bus.publish("sim/event", wire.encode_event(payload))
+            self.bus.publish(zs.SIM_EVENT, wire.encode_event(payload))
 
     # --- state out ---------------------------------------------------------------------------------------------------
     def encoded_truth(self, tick: int) -> bytes:

@@ -1,4 +1,4 @@
-"""`groundstation`: fly simulated or real vehicles from YAML missions (DESIGN.md §2, §8).
+"""`groundstation`: fly simulated or real vehicles from YAML missions (architecture.md §2, §8).
 
     groundstation run MISSION.yaml [--fleet FLEET] [--run-dir DIR] [--json]
     groundstation plan PROBLEM.yaml [-o plan.json] [--plot plan.png]
@@ -23,9 +23,9 @@ EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
 
 
 def cmd_run(args) -> int:
-    from groundstation import lab as gs_lab
-    from groundstation.config_source import ConfigError
     from groundstation.missions import schema
+    from interfaces import lab as gs_lab
+    from interfaces.config_source import ConfigError
 
     try:
         mission = schema.load(args.mission)
@@ -94,8 +94,8 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None) ->
 
 
 def cmd_plan(args) -> int:
-    from groundstation.config_source import ConfigError
     from groundstation.planning import problem_file
+    from interfaces.config_source import ConfigError
 
     try:
         problem = problem_file.load(args.problem)

@@ -1,4 +1,4 @@
-"""The ground station's 200 Hz tick source (DESIGN.md §7): the world's lockstep ticks, or its own wall-clock timer.
+"""The ground station's 200 Hz tick source (architecture.md §7): the world's lockstep ticks, or a wall-clock timer.
 
 Both give a sequence of :class:`Tick` s with a time in integer microseconds, and the mocap frames that arrived for
 it; every algorithm reads time from the tick, never from the wall clock.
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from groundstation.links.bus import GroundBus
 from groundstation.links.lockstep import GroundLockstepLink
-from groundstation.links.wire import MocapFrame
+from interfaces.wire import MocapFrame
 
 TICK_US = 5000  # 200 Hz
 

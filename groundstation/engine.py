@@ -1,4 +1,4 @@
-"""The ground station: one 200 Hz loop that flies every vehicle of a lab (DESIGN.md §2, §7; dissertation §6.6).
+"""The ground station: one 200 Hz loop that flies every vehicle of a lab (architecture.md §2, §7; dissertation §6.6).
 
 Its only inputs are mocap frames and vehicle telemetry (it never reads simulation truth). One tick:
 
@@ -41,14 +41,14 @@ from groundstation.control.centralized import CarrierModel, CentralizedPayloadCo
 from groundstation.control.hybrid import HybridParams
 from groundstation.control.reference import PointReference
 from groundstation.estimation.cable import CableEstimatorParams
-from groundstation.lab import Lab
-from groundstation.links import wire
 from groundstation.links.bus import GroundBus
 from groundstation.links.drone_manager import DroneManager, LinkParams, Operation, OperationError
 from groundstation.links.lockstep import GroundLockstepLink
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
 from groundstation.links.profiles import PROFILES
 from groundstation.vehicle import Vehicle
+from interfaces import wire
+from interfaces.lab import Lab
 
 DISTURBANCE_LIMIT = 5.0  # m/s², per axis, on the CBF's disturbance estimate (a crash is not a disturbance)
 

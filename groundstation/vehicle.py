@@ -30,9 +30,9 @@ from groundstation.control.hybrid import HybridParams, HybridPayloadControl
 from groundstation.control.position import PositionControl, PositionGains, PositionL1Params
 from groundstation.control.reference import PayloadReference, QuadrotorReference
 from groundstation.estimation.cable import CableEstimator, CableEstimatorParams
-from groundstation.lab import Vehicle as LabVehicle
 from groundstation.links.drone_manager import DroneManager, Operation
 from groundstation.links.mocap_intake import NEVER, BodyTrack
+from interfaces.lab import Vehicle as LabVehicle
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""The world ↔ firmware HIL link: PX4's simulator messages over UDP, and the flags Skyhook adds (DESIGN.md §2, §7).
+"""The world ↔ firmware HIL link: PX4's simulator messages over UDP and the flags Skyhook adds (architecture.md §2, §7).
 
 The world binds UDP 4560+i for vehicle i; the firmware announces itself with HEARTBEAT (once a second until the
 world answers). Each HIL_SENSOR (time_usec = simulated time [µs], gyro [rad/s] and specific force [m/s²] in body

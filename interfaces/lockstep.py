@@ -1,4 +1,4 @@
-"""The lockstep link: the world ↔ ground-station tick handshake over UDP (DESIGN.md §7; docs/interfaces.md).
+"""The lockstep link: the world ↔ ground-station tick handshake over UDP (architecture.md §7; docs/interfaces.md).
 
 In lockstep the world and the ground station hand each 5 ms tick back and forth: the world sends tick k (its clock
 and the mocap frames due by t_k) and waits for the ground station's acknowledgement of tick k−1 before the next

@@ -1,4 +1,4 @@
-"""How the lab's processes ask Linux to schedule them (DESIGN.md §7, the time model).
+"""How the lab's processes ask Linux to schedule them (architecture.md §7, the time model).
 
 The world and the firmwares are the lab's 800 Hz loop: every step the world sends each firmware its HIL_SENSOR and
 waits for the answers. They run under SCHED_FIFO, the world one priority above the firmwares, in real time and in

@@ -8,10 +8,11 @@ settings.register_profile("skyhook", deadline=None, max_examples=100)
 settings.load_profile("skyhook")
 
 
-# Tests that start processes or bind the lab's ports. Under `make test` (pytest-xdist, `--dist loadgroup`) they run
-# one after another on one worker, because two fleets started at the same instant could pick the same block of
-# ports and real-time tests measure wall-clock timing; the in-process tests run on the other worker alongside them
-# (the real-time tests are proven to hold with a busy process beside them).
+# Tests that start processes or bind the lab's ports: marked `e2e` (`make unit` leaves them out). Under `make test`
+# (pytest-xdist, `--dist loadgroup`) they run one after another on one worker, because two fleets started at the
+# same instant could pick the same block of ports and real-time tests measure wall-clock timing; the in-process
+# tests run on the other worker alongside them (the real-time tests are proven to hold with a busy process beside
+# them).
 LAB_TESTS = (
     "tests/fleet/",
     "tests/missions/",
@@ -21,6 +22,7 @@ LAB_TESTS = (
     "tests/groundstation/test_closed_loop.py",
     "tests/groundstation/test_drone_manager.py",
     "tests/groundstation/test_lab.py",
+    "tests/planning/test_problem_file.py",
 )
 
 
@@ -29,6 +31,7 @@ def pytest_collection_modifyitems(config, items):
 
     for item in items:
         if item.nodeid.startswith(LAB_TESTS):
+            item.add_marker(pytest.mark.e2e)
             item.add_marker(pytest.mark.xdist_group("lab"))
 
 

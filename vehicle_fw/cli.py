@@ -1,4 +1,4 @@
-"""`vehicle-fw`: run one emulated autopilot (DESIGN.md §2, §5).
+"""`vehicle-fw`: run one emulated autopilot (architecture.md §2, §5).
 
     vehicle-fw --instance I [--params FILE] [--param-file FILE] [--clock lockstep|realtime] [ports and hosts]
 
@@ -14,6 +14,7 @@ import logging
 import sys
 from pathlib import Path
 
+from interfaces import ports
 from vehicle_fw.params import ParamError, ParameterStore, load_file
 from vehicle_fw.process import FirmwareProcess, Ports
 
@@ -34,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mav-port", type=int, help="MAVLink port (default 14580+I)")
     p.add_argument("--gcs-host", default="127.0.0.1", help="host of the ground station and of the GCS")
     p.add_argument("--api-port", type=int, help="ground station / MAVSDK port (default 14540+I)")
-    p.add_argument("--gcs-port", type=int, default=14550, help="QGroundControl / MAVProxy port")
+    p.add_argument("--gcs-port", type=int, default=ports.GCS_PORT, help="QGroundControl / MAVProxy port")
     p.add_argument("--world-host", default="127.0.0.1")
     p.add_argument("--hil-port", type=int, help="the world's HIL port for this vehicle (default 4560+I)")
     p.add_argument("--stats-file", type=Path, help="write loop statistics (JSON) here every 5 s and at exit")
@@ -64,16 +65,18 @@ def main(argv: list[str] | None = None) -> int:
     except ParamError as exc:
         print(f"vehicle-fw: {exc}", file=sys.stderr)
         return 2
-    ports = Ports(
-        mav_bind=(args.bind, args.mav_port or 14580 + i),
-        api_peer=(args.gcs_host, args.api_port or 14540 + i),
+    addresses = Ports(
+        mav_bind=(args.bind, args.mav_port or ports.mav_port(i)),
+        api_peer=(args.gcs_host, args.api_port or ports.api_port(i)),
         gcs_peer=(args.gcs_host, args.gcs_port),
-        world=(args.world_host, args.hil_port or 4560 + i),
+        world=(args.world_host, args.hil_port or ports.hil_port(i)),
     )
     try:
-        proc = FirmwareProcess(params, sysid, ports, args.clock == "lockstep", args.stats_file)
+        proc = FirmwareProcess(params, sysid, addresses, args.clock == "lockstep", args.stats_file)
     except OSError as exc:
-        print(f"vehicle-fw: cannot open sockets ({ports.mav_bind[0]}:{ports.mav_bind[1]}): {exc}", file=sys.stderr)
+        print(
+            f"vehicle-fw: cannot open sockets ({addresses.mav_bind[0]}:{addresses.mav_bind[1]}): {exc}", file=sys.stderr
+        )
         return 3
     return proc.run()
 
@@ -111,7 +114,11 @@ def compile_kernels() -> int:
     # the MAVLink edge's compiled half
     n = put(codec.encode_odometry(0, 1, 200, 0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)))
     assert mk.odometry_frame(fw.state, fw.config, buf, n, scratch, 0.0) == 0
-    n = put(codec.encode_set_attitude_target(0, 246, 190, 0, 1, 1, 7, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0))
+    n = put(
+        codec.encode_set_attitude_target(
+            0, ports.GS_SYSID, ports.GS_COMPID, 0, 1, 1, 7, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0
+        )
+    )
     assert mk.attitude_target_frame(fw.state, buf, n, scratch, 1, 0.0) == 0
     assert mk.attitude_target(fw.state, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7, 0.0, 0.0, 0.0, 0.0) == 0
     assert mk.mocap(fw.state, fw.config, 0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True, 0.0) == 0

@@ -5,7 +5,7 @@ ground station); HOLD (on-board position hold on mocap); LAND (commanded, or the
 attitude, controlled descent, disarm on the ground). As in PX4 the navigation mode can be chosen while disarmed
 and takes effect on arming.
 
-Rules (DESIGN.md §5, issue 3):
+Rules (architecture.md §5, issue 3):
 - Arming is refused, with a reason, unless the estimate is healthy (mocap fresh), the tilt is below COM_ARM_TILT and
   the parameters are sane; in OFFBOARD it also needs a live setpoint stream. Disarming in the air needs force.
 - OFFBOARD is accepted only while setpoints are streaming: the newest within COM_OF_LOSS_T (0.5 s, i.e. a stream of
@@ -16,7 +16,7 @@ Rules (DESIGN.md §5, issue 3):
   mocap estimate switches to FAILSAFE_LAND. In HOLD, losing mocap does too.
 - Armed and idle for COM_DISARM_PRFLT without a takeoff disarms.
 
-PX4 custom_mode encoding (DESIGN.md §5): custom_mode = main_mode << 16 | sub_mode << 24; OFFBOARD = 6 << 16.
+PX4 custom_mode encoding (architecture.md §5): custom_mode = main_mode << 16 | sub_mode << 24; OFFBOARD = 6 << 16.
 """
 
 from __future__ import annotations

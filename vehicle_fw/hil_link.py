@@ -1,4 +1,4 @@
-"""The firmware's world side: a PX4-style HIL link over UDP (interfaces.hil; DESIGN.md §2, §7).
+"""The firmware's world side: a PX4-style HIL link over UDP (interfaces.hil; architecture.md §2, §7).
 
 The link keeps the buffers the compiled step (:mod:`vehicle_fw.step`) reads the HIL_SENSOR from and writes the
 HIL_ACTUATOR_CONTROLS into, the world's address (learned from each HIL_SENSOR), the HEARTBEAT announcement, and

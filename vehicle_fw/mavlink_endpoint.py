@@ -1,6 +1,6 @@
 """The firmware's MAVLink side: a PX4-compatible subset over UDP that MAVSDK, QGroundControl and MAVProxy accept.
 
-DESIGN.md §5 and ``reference/mavlink-facts.md``. The endpoint owns one UDP socket (bound to 14580+i by default) and
+architecture.md §5 and docs/vehicle_fw.md. The endpoint owns one UDP socket (bound to 14580+i by default) and
 streams telemetry to its peers: the ground station's port (14540+i), the GCS port (14550) and any address that has
 sent it a packet. Replies go to the sender; SET_MESSAGE_INTERVAL changes the rates of the link it came in on.
 

@@ -7,7 +7,7 @@
   decoded by pymavlink) → the estimator (:func:`mocap`).
 - ATTITUDE_QUATERNION, ATTITUDE and LOCAL_POSITION_NED (50 Hz on every link) ← the estimate.
 
-This is the MAVLink edge (DESIGN.md §4): values arrive and leave in NED / FRD and are converted here to and from
+This is the MAVLink edge (architecture.md §4): values arrive and leave in NED / FRD and are converted here to and from
 the record's ENU / FLU with the compiled twins of :mod:`dynamics.frames` (:mod:`dynamics.kernels`). Byte layouts
 and the framing come from :mod:`interfaces.mavlink_codec`. Units as MAVLink's: m, m/s, rad, rad/s, thrust 0..1.
 """

@@ -1,4 +1,4 @@
-"""The ground station's zenoh edge (DESIGN.md §6): one peer session connected to the lab's endpoint, no scouting.
+"""The ground station's zenoh edge (architecture.md §6): one peer session connected to the lab's endpoint, no scouting.
 
 Keys under the lab's prefix (``zenoh.prefix`` of the fleet file, e.g. ``skyhook/<run>``):
 
@@ -19,34 +19,28 @@ import threading
 
 import zenoh
 
-from groundstation.links import wire
-
-
-def session_config(connect: list[str]) -> zenoh.Config:
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", '"peer"')
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-    cfg.insert_json5("scouting/gossip/enabled", "false")
-    cfg.insert_json5("connect/endpoints", json.dumps(connect))
-    return cfg
+from interfaces import wire
+from interfaces.zenoh_session import GS_ALIVE, GS_STATE, MOCAP_FRAME, SIM_FAULT, key, session_config
 
 
 class GroundBus:
     def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool):
         self.prefix = prefix.rstrip("/")
-        self.session = zenoh.open(session_config([endpoint]))
+        self.session = zenoh.open(session_config(connect=[endpoint]))
         self._lock = threading.Lock()
         self._frames: list[wire.MocapFrame] = []
         self.frames_received = 0
         self.malformed = 0
-        self._subs = [] if lockstep else [self.session.declare_subscriber(f"{self.prefix}/mocap/frame", self._on_frame)]
+        self._subs = (
+            [] if lockstep else [self.session.declare_subscriber(key(self.prefix, MOCAP_FRAME), self._on_frame)]
+        )
         self._state = {
             v: self.session.declare_publisher(
-                f"{self.prefix}/gs/state/{v}", congestion_control=zenoh.CongestionControl.DROP
+                key(self.prefix, GS_STATE, v), congestion_control=zenoh.CongestionControl.DROP
             )
             for v in vehicles
         }
-        self._token = self.session.liveliness().declare_token(f"{self.prefix}/gs/alive") if lockstep else None
+        self._token = self.session.liveliness().declare_token(key(self.prefix, GS_ALIVE)) if lockstep else None
 
     def _on_frame(self, sample) -> None:
         try:
@@ -71,7 +65,7 @@ class GroundBus:
     def request_fault(self, kind: str, fields: dict) -> FaultRequest:
         """Ask the simulated world for a fault. The world answers only while it steps, and in lockstep it steps
         only after our acknowledgement, so the reply is polled on later ticks instead of waited for."""
-        replies = self.session.get(f"{self.prefix}/sim/fault/{kind}", payload=json.dumps(fields), timeout=5.0)
+        replies = self.session.get(key(self.prefix, SIM_FAULT, kind), payload=json.dumps(fields), timeout=5.0)
         return FaultRequest(kind, replies)
 
     def close(self) -> None:

@@ -1,4 +1,4 @@
-"""One MAVLink drone manager per vehicle (dissertation §6.6 "Ground Station"; DESIGN.md §5).
+"""One MAVLink drone manager per vehicle (dissertation §6.6 "Ground Station"; architecture.md §5).
 
 A drone manager owns one UDP socket (bound to the vehicle's API port, sending to the vehicle's address), decodes
 the vehicle's telemetry, and runs the ground station's side of the protocol as *operations*: small state machines
@@ -42,14 +42,15 @@ from dynamics import kernels as k
 from groundstation.links import mavlink_kernels as mk
 from groundstation.links.profiles import Profile
 from interfaces import mavlink_codec as codec
+from interfaces import ports
 
 MAV_RESULT = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
 
 
 @dataclass(frozen=True)
 class LinkParams:
-    sysid: int = 246  # the ground station's MAVLink identity (never 255/0, DESIGN.md §5)
-    compid: int = 190
+    sysid: int = ports.GS_SYSID  # the ground station's MAVLink identity (architecture.md §5)
+    compid: int = ports.GS_COMPID
     command_timeout: float = 0.5  # s before a command is re-sent
     command_retries: int = 3  # attempts in all
     link_timeout: float = 0.5  # s without any packet: link down

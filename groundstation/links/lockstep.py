@@ -10,8 +10,7 @@ from __future__ import annotations
 import socket
 import time
 
-from groundstation.links import wire
-from interfaces import lockstep
+from interfaces import lockstep, wire
 
 
 class GroundLockstepLink:
@@ -24,7 +23,7 @@ class GroundLockstepLink:
         self._joined = False
         self._next_join = 0.0
 
-    def receive(self, timeout: float) -> tuple[wire.ClockMessage, list[wire.MocapFrame]] | None:
+    def receive(self, timeout: float) -> tuple[wire.Clock, list[wire.MocapFrame]] | None:
         """The next tick (its clock and the mocap frames due by it) within ``timeout`` [s] of wall time, or None.
         Before the first one, JOIN goes out every REPUBLISH seconds."""
         deadline = time.monotonic() + timeout

@@ -2,7 +2,7 @@
 
 The 200 Hz setpoint is the one MAVLink message the ground station sends every tick to every vehicle. Built with
 numpy and pymavlink it cost ~40 µs (attitude (6.4), quaternion, frame swaps, message object, pack); here it is one
-compiled call that writes the frame into a buffer. The frame conversion (ENU/FLU → NED/FRD, DESIGN.md §4) happens
+compiled call that writes the frame into a buffer. The frame conversion (ENU/FLU → NED/FRD, architecture.md §4) happens
 here, at the MAVLink edge, with the compiled twins of :mod:`dynamics.frames`; the layout and framing come from
 :mod:`interfaces.mavlink_codec`.
 """

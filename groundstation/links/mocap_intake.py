@@ -1,6 +1,6 @@
 """Motion-capture intake: per-body position, velocity, attitude and angular velocity from ``mocap/frame``.
 
-Mocap gives poses only, noisy (≈0.5 mm) and late (≈5 ms, DESIGN.md §1). For each tracked body:
+Mocap gives poses only, noisy (≈0.5 mm) and late (≈5 ms, architecture.md §1). For each tracked body:
 
 - position and velocity from a constant-velocity Kalman filter, one per axis. With the same measurement noise on
   every axis the three filters share one 2×2 covariance, so the step is a few scalar updates (white-acceleration
@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from dynamics import kernels as k
-from groundstation.links.wire import MocapFrame
+from interfaces.wire import MocapFrame
 
 
 @dataclass(frozen=True)
@@ -202,7 +202,7 @@ class MocapIntake:
         self.last_seq = frame.seq
         self.frames += 1
         rows, zs, qs = [], [], []
-        for name, (p, q) in frame.bodies.items():
+        for name, p, q in zip(frame.names, frame.positions, frame.quaternions, strict=True):
             track = self.tracks.get(name)
             if track is not None and math.isfinite(p.sum() + q.sum()) and float(q @ q) > 0.5:
                 rows.append(track.row)

@@ -1,4 +1,4 @@
-"""What differs between the autopilots the ground station can fly (DESIGN.md §5, reference/mavlink-facts.md).
+"""What differs between the autopilots the ground station can fly (architecture.md §5, docs/groundstation.md).
 
 ``px4`` (PX4 and Skyhook's own `vehicle_fw`): OFFBOARD mode (custom main mode 6) accepted only while attitude
 setpoints stream; normalised thrust is thrust; parameters of type INT32 travel bytewise in PARAM_VALUE's float

@@ -8,8 +8,7 @@ of bodies in the body frame. Log and publish times are the message's simulated t
 Non-finite floats are written as ``null`` (JSON has no NaN).
 
 The recording is for offline analysis only: nothing in the ground station ever reads it back, and control never
-depends on it. The truth log is decoded here from docs/interfaces.md ("Truth (``sim/truth``), version 1") because
-``groundstation`` may not import ``fleet``.
+depends on it. The truth log's frames are the ``sim/truth`` payloads of :mod:`interfaces.wire`.
 """
 
 from __future__ import annotations
@@ -23,6 +22,8 @@ from typing import Any, BinaryIO
 
 import numpy as np
 from mcap.writer import CompressionType, Writer
+
+from interfaces import wire
 
 # --- JSON Schemas -------------------------------------------------------------------------------------------------
 
@@ -158,69 +159,24 @@ TOPICS: dict[str, dict] = {
 # --- Truth log ----------------------------------------------------------------------------------------------------
 
 _LENGTH = struct.Struct("<I")
-_TRUTH_HEAD = struct.Struct("<4sHHHHQq")
-_TRUTH_BODY = struct.Struct("<13d")
-_TRUTH_VEHICLE = struct.Struct("<6dBB")
-
-
-class _Cursor:
-    """Reads a truth frame front to back; any overrun raises ``struct.error`` or ``IndexError``."""
-
-    def __init__(self, buf: bytes) -> None:
-        self.buf, self.off = buf, 0
-
-    def unpack(self, s: struct.Struct) -> tuple:
-        values = s.unpack_from(self.buf, self.off)
-        self.off += s.size
-        return values
-
-    def name(self) -> str:
-        n = self.buf[self.off]
-        raw = self.buf[self.off + 1 : self.off + 1 + n]
-        if len(raw) != n:
-            raise IndexError("truncated name")
-        self.off += 1 + n
-        return raw.decode()
 
 
 def decode_truth(buf: bytes) -> dict:
-    """One ``sim/truth`` frame as the ``/truth`` message; raises ValueError if it is not a complete version-1 frame."""
-    try:
-        c = _Cursor(buf)
-        magic, version, nb, nv, _, tick, time_us = c.unpack(_TRUTH_HEAD)
-        if magic != b"SKTR" or version != 1:
-            raise ValueError("not a Skyhook truth frame (version 1)")
-        bodies = []
-        for _ in range(nb):
-            name = c.name()
-            v = c.unpack(_TRUTH_BODY)
-            bodies.append(
-                {
-                    "name": name,
-                    "position": list(v[0:3]),
-                    "quaternion": list(v[3:7]),
-                    "velocity": list(v[7:10]),
-                    "angular_velocity": list(v[10:13]),
-                }
-            )
-        vehicles = []
-        for _ in range(nv):
-            name = c.name()
-            *v, magnet, alive = c.unpack(_TRUTH_VEHICLE)
-            vehicles.append(
-                {
-                    "name": name,
-                    "rotor_thrust": v[0:4],
-                    "cable_length": v[4],
-                    "cable_tension": v[5],
-                    "magnet_on": bool(magnet),
-                    "alive": bool(alive),
-                    "holding": c.name(),
-                }
-            )
-    except (struct.error, IndexError, UnicodeDecodeError) as e:
-        raise ValueError(f"malformed truth frame: {e}") from e
-    return {"tick": tick, "time_us": time_us, "bodies": bodies, "vehicles": vehicles}
+    """One ``sim/truth`` frame as the ``/truth`` message; WireError (a ValueError) if it is not a complete version-1
+    frame."""
+    t = wire.decode_truth(buf)
+    bodies = [
+        {"name": name, "position": list(t.positions[k]), "quaternion": list(t.quaternions[k]),
+         "velocity": list(t.velocities[k]), "angular_velocity": list(t.angular_velocities[k])}
+        for k, name in enumerate(t.bodies)
+    ]  # fmt: skip
+    vehicles = [
+        {"name": name, "rotor_thrust": list(t.thrusts[i]), "cable_length": float(t.cable_lengths[i]),
+         "cable_tension": float(t.tensions[i]), "magnet_on": bool(t.magnet_on[i]), "alive": bool(t.alive[i]),
+         "holding": t.holding[i]}
+        for i, name in enumerate(t.vehicles)
+    ]  # fmt: skip
+    return {"tick": t.tick, "time_us": t.time_us, "bodies": bodies, "vehicles": vehicles}
 
 
 def read_truth_log(f: BinaryIO) -> Iterator[dict]:

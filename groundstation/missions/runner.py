@@ -1,5 +1,5 @@
 """The mission runner: flies a validated mission on a :class:`~groundstation.engine.GroundStation`, step by step,
-and keeps the run's record (DESIGN.md §8).
+and keeps the run's record (architecture.md §8).
 
 Each tick: the current step's generator (or every generator of a parallel group) is advanced, then the ground
 station runs the tick, then the runner samples what the ground station sees into the :class:`~.runlog.RunLog`
@@ -21,6 +21,7 @@ import numpy as np
 
 from groundstation.missions import schema, steps
 from groundstation.missions.runlog import RunLog, StepRecord
+from interfaces import wire
 
 ABORT_HOVER = 2.0  # s of hover before the abort lands the vehicles
 SAMPLE_EVERY = 4  # ticks (50 Hz)
@@ -128,6 +129,7 @@ class MissionRunner:
                             other[0].close()
                             other[1].outcome, other[1].t_end = "aborted", self.gs.t
                         running.clear()
+                        break  # the siblings later in this pass are closed: advancing them would count them done
             if running:
                 self.tick()
         return ok
@@ -215,8 +217,11 @@ class MissionRunner:
             self.recorder.write("/gs/command", now, {"vehicle": v.name, "F": F, "heading": v.command.heading,
                                                      "thrust": v.thrust_sent})  # fmt: skip
 
-    def _record_frame(self, frame) -> None:
-        bodies = [{"name": n, "position": p, "quaternion": q} for n, (p, q) in frame.bodies.items()]
+    def _record_frame(self, frame: wire.MocapFrame) -> None:
+        bodies = [
+            {"name": n, "position": p, "quaternion": q}
+            for n, p, q in zip(frame.names, frame.positions, frame.quaternions, strict=True)
+        ]
         self.recorder.write("/mocap", max(frame.stamp_us, 0), {"stamp_us": frame.stamp_us, "bodies": bodies})
 
     def _record_step(self, rec: StepRecord) -> None:

@@ -1,4 +1,4 @@
-"""Mission files: YAML → a validated :class:`Mission`, or every problem with its file, line and path (DESIGN.md §8).
+"""Mission files: YAML → a validated :class:`Mission`, or every problem with file, line and path (architecture.md §8).
 
 A mission names its fleet (a fleet file, relative to the mission, or the fleet inline), the controllers, the safety
 settings and an ordered list of steps. Each step is a one-key mapping, ``- <kind>: {fields}``:
@@ -35,9 +35,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from groundstation import config_source
-from groundstation import lab as gs_lab
-from groundstation.config_source import ConfigError, ConfigProblem, ConfigSource
+from interfaces import config_source
+from interfaces import lab as gs_lab
+from interfaces.config_source import ConfigError, ConfigProblem, ConfigSource
 
 Vec3 = tuple[float, float, float]
 Positive = Annotated[float, Field(gt=0)]

@@ -1,4 +1,4 @@
-"""Mission steps as generators over the ground station's ticks (DESIGN.md §8; dissertation §6.3, §6.4, §6.6).
+"""Mission steps as generators over the ground station's ticks (architecture.md §8; dissertation §6.3, §6.4, §6.6).
 
 Each step is a generator: it sets the vehicles' tasks, ``yield``s to let one tick run, looks at what the ground
 station now sees (mocap, cable modes, telemetry) and either returns (the step's completion test passed) or raises
@@ -157,11 +157,8 @@ def plate_point(ctx: Context, payload: str, plate: str, vehicle) -> np.ndarray:
 
 
 def plate_half_width(ctx: Context, payload: str, plate: str) -> float:
-    spec = ctx.lab.payload(payload)
-    for p in spec.plates or []:
-        if p.name == plate:
-            return 0.5 * min(p.size)
-    return 0.05  # m, the default 10 cm plate
+    """Half the plate's narrower side [m]."""
+    return 0.5 * min(ctx.lab.payload(payload).plate(plate).size)
 
 
 # --- the steps ---------------------------------------------------------------------------------------------------

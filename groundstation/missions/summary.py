@@ -1,5 +1,5 @@
 """A mission run's ``summary.json``: the verdict, each step's outcome and duration, and the figures a researcher
-compares between runs (DESIGN.md §8).
+compares between runs (architecture.md §8).
 
 ``metrics`` holds everything that depends only on the simulated flight, so two lockstep runs with the same seed
 give the same ``metrics`` (tested); ``loop`` and ``wall_time_s`` / ``real_time_factor`` describe the machine.

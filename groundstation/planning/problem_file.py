@@ -49,8 +49,6 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from groundstation import config_source
-from groundstation.config_source import ConfigError
 from groundstation.planning import astar, collocation, guess
 from groundstation.planning.collocation import PlanResult, interpolate_chain
 from groundstation.planning.problem import (
@@ -68,6 +66,8 @@ from groundstation.planning.problem import (
     WaypointTarget,
     table_5_1,
 )
+from interfaces import config_source
+from interfaces.config_source import ConfigError
 
 Vec3 = tuple[float, float, float]
 Positive = Annotated[float, Field(gt=0)]

@@ -7,7 +7,7 @@ import pytest
 
 from fleet import fleet_file
 from fleet.config import Payload
-from groundstation.config_source import ConfigError
+from interfaces.config_source import ConfigError
 
 FLEETS = sorted(Path(__file__).resolve().parents[2].joinpath("missions", "fleets").glob("*.yaml"))
 

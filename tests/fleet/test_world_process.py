@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from fleet import fleet_file, launcher, wire
-from fleet.bus import session_config
-from tests.fleet.scripted_driver import ScriptedDriver
+from fleet import fleet_file, launcher
+from fleet.scripted_driver import ScriptedDriver
+from interfaces import wire
+from interfaces.zenoh_session import session_config
 
 FLEETS = Path(__file__).resolve().parents[2] / "missions" / "fleets"
 
@@ -104,11 +105,11 @@ def test_a_killed_firmware_is_declared_dead_within_2_s_and_the_world_keeps_stepp
         assert dead[0] - killed_at < 2.0 + 0.5
         while not clocks.empty():
             clocks.get()
-        t_before = clocks.get(timeout=5).time
+        t_before = clocks.get(timeout=5).time_us * 1e-6
         time.sleep(0.5)
         t_after = None
         while not clocks.empty():
-            t_after = clocks.get().time
+            t_after = clocks.get().time_us * 1e-6
         assert t_after is not None and t_after > t_before + 0.1, "the world stopped stepping"
         assert run.child("world").alive() and run.child("q1").alive()
     finally:
@@ -150,9 +151,9 @@ def test_mocap_frames_on_zenoh_carry_their_stamp_and_the_configured_latency(tmp_
         latency_us = round(latency * 1e6)
         for f in frames[:100]:
             clock = next(c for c in clocks if c.mocap_frames > f.seq)
-            due_us, tick_us = round(f.stamp * 1e6) + latency_us, round(clock.time * 1e6)
-            assert tick_us - 5000 < due_us <= tick_us, (f.seq, f.stamp, clock)
-        stamps = np.array([f.stamp for f in frames[:100]])
+            due_us, tick_us = f.stamp_us + latency_us, clock.time_us
+            assert tick_us - 5000 < due_us <= tick_us, (f.seq, f.stamp_us, clock)
+        stamps = np.array([f.stamp_us for f in frames[:100]]) * 1e-6
         np.testing.assert_allclose(np.diff(stamps), 1.0 / run.cfg.world.mocap.rate, atol=1e-6)
     finally:
         for s in subs:

@@ -12,9 +12,9 @@ import time
 import numpy as np
 
 from dynamics.trajectories import SinusoidalSpline
+from fleet.closed_loop import grasp, simulated_lab, take_off, track_load
 from groundstation.control.cbf import CbfParams
 from groundstation.engine import GroundStationOptions
-from tests.groundstation.lab_run import grasp, simulated_lab, take_off, track_load
 from tests.groundstation.truth import cable, read_truth
 
 ATTACHMENT = np.array([0.0, 0.0, -0.03])

@@ -1,4 +1,5 @@
-"""The ground station's view of a fleet file agrees with the fleet's own, and reports problems with positions."""
+"""The shared lab schema: the ground station reads a fleet file as the fleet does (the fleet's models extend it), a
+real lab's short file is enough, and problems are reported with their positions."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import numpy as np
 import pytest
 
 from fleet import fleet_file
-from groundstation import lab
-from groundstation.config_source import ConfigError
+from interfaces import lab
+from interfaces.config_source import ConfigError
 
 FLEETS = Path(__file__).resolve().parents[2] / "missions" / "fleets"
 
@@ -33,6 +34,30 @@ def test_the_ground_station_reads_every_shipped_fleet_file_as_the_fleet_does(nam
         assert {k: tuple(v) for k, v in p.plate_positions.items()} == {pl.name: pl.position for pl in fp.plate_list}
     assert view.world.mocap.forward == cfg.world.mocap.forward
     assert view.zenoh.prefix == cfg.zenoh.prefix
+
+
+def test_plates_a_fleet_file_lists_keep_their_size_for_the_ground_station(tmp_path):
+    # Once the ground station had a schema of its own without plate sizes: such a fleet passed `fleet check`,
+    # started, and the ground station died at the first grasp (AttributeError: 'Plate' object has no 'size').
+    path = tmp_path / "board.yaml"
+    path.write_text(
+        "vehicles:\n"
+        "  - {name: q1, initial: {position: [0, 0, 0.03]}}\n"
+        "world:\n"
+        "  payloads:\n"
+        "    - name: board\n"
+        "      shape: box\n"
+        "      size: [1.2, 0.8, 0.02]\n"
+        "      initial: {position: [1.5, 0, 0.01]}\n"
+        "      plates:\n"
+        "        - {name: c1, position: [0.5, 0.3, 0.01], size: [0.08, 0.06]}\n"
+        "        - {name: c2, position: [-0.5, -0.3, 0.01]}\n"
+    )
+    cfg = fleet_file.load(path)
+    view = lab.load(path)
+    assert cfg.world.payloads[0].plate("c1").size == view.payload("board").plate("c1").size == (0.08, 0.06)
+    assert view.payload("board").plate("c2").size == (0.1, 0.1)
+    np.testing.assert_array_equal(view.payload("board").plate_positions["c1"], [0.5, 0.3, 0.01])
 
 
 def test_the_resolved_json_of_a_run_is_read_too(tmp_path):

@@ -8,9 +8,14 @@ import numpy as np
 
 from dynamics import so3
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
-from groundstation.links.wire import MocapFrame
+from interfaces.wire import MocapFrame
 
 RATE_US = 10_000  # 100 Hz
+
+
+def one_body(seq: int, stamp_us: int, p: np.ndarray, q: np.ndarray) -> MocapFrame:
+    """A frame that saw body "b" only."""
+    return MocapFrame(seq, stamp_us, ["b"], np.reshape(p, (1, 3)), np.reshape(q, (1, 4)))
 
 
 def circle(t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -24,7 +29,7 @@ def frames(n: int, noise: float = 0.0005, latency_us: int = 0, seed: int = 0):
         stamp = k * RATE_US
         p, _ = circle(stamp * 1e-6)
         q = so3.to_quat(so3.exp(np.array([0.0, 0.0, stamp * 1e-6])))
-        yield MocapFrame(k, stamp, {"b": (p + rng.normal(0, noise, 3), q)}), stamp + latency_us
+        yield one_body(k, stamp, p + rng.normal(0, noise, 3), q), stamp + latency_us
 
 
 def test_the_velocity_estimate_is_within_5_cm_per_s_of_truth_on_a_circle_with_half_millimetre_noise():
@@ -65,7 +70,7 @@ def test_a_jump_reinitialises_the_track_instead_of_being_smoothed():
     for frame, arrival in frames(100):
         intake.ingest(frame, arrival)
     far = np.array([5.0, 5.0, 1.0])
-    intake.ingest(MocapFrame(100, 100 * RATE_US, {"b": (far, np.array([1.0, 0, 0, 0]))}), 100 * RATE_US)
+    intake.ingest(one_body(100, 100 * RATE_US, far, np.array([1.0, 0, 0, 0])), 100 * RATE_US)
     assert intake["b"].resets == 1
     np.testing.assert_allclose(intake["b"].position, far)
 
@@ -83,6 +88,6 @@ def test_a_bridge_clock_offset_is_estimated_from_the_fastest_frame():
 
 def test_sequence_gaps_and_garbage_values_are_counted_or_ignored():
     intake = MocapIntake(["b"])
-    intake.ingest(MocapFrame(0, 0, {"b": (np.zeros(3), np.array([1.0, 0, 0, 0]))}), 0)
-    intake.ingest(MocapFrame(5, 50_000, {"b": (np.full(3, np.nan), np.array([1.0, 0, 0, 0]))}), 50_000)
+    intake.ingest(one_body(0, 0, np.zeros(3), np.array([1.0, 0, 0, 0])), 0)
+    intake.ingest(one_body(5, 50_000, np.full(3, np.nan), np.array([1.0, 0, 0, 0])), 50_000)
     assert intake.gaps == 4 and intake["b"].frames == 1

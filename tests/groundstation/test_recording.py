@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from fleet import wire as fleet_wire
 from groundstation.missions.recording import TOPICS, Recorder, decode_truth
+from interfaces import wire
 
 
-def _truth(tick: int) -> fleet_wire.Truth:
-    return fleet_wire.Truth(
-        tick=tick, time=tick * 0.005, bodies=["q1", "plank"],
+def _truth(tick: int) -> wire.Truth:
+    return wire.Truth(
+        tick=tick, time_us=tick * 5000, bodies=["q1", "plank"],
         positions=np.array([[0.0, 0.0, 1.0 + tick], [0.5, 0.0, 0.02]]),
         quaternions=np.array([[1.0, 0.0, 0.0, 0.0], [0.7071, 0.0, 0.0, 0.7071]]),
         velocities=np.array([[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]]),
@@ -33,10 +33,10 @@ def _write_truth_log(path: Path, ticks: list[int], truncated_tail: bool) -> None
     """As the world does: each frame prefixed by its u32 length; optionally a last record cut short mid-write."""
     with path.open("wb") as f:
         for k in ticks:
-            frame = fleet_wire.encode_truth(_truth(k))
+            frame = wire.encode_truth(_truth(k))
             f.write(struct.pack("<I", len(frame)) + frame)
         if truncated_tail:
-            frame = fleet_wire.encode_truth(_truth(ticks[-1] + 1))
+            frame = wire.encode_truth(_truth(ticks[-1] + 1))
             f.write((struct.pack("<I", len(frame)) + frame)[: len(frame) // 2])
 
 
@@ -139,7 +139,7 @@ def test_a_truth_log_cut_inside_the_length_prefix_still_counts_its_complete_fram
 
 
 def test_a_truncated_truth_frame_is_rejected_by_the_decoder():
-    frame = fleet_wire.encode_truth(_truth(7))
+    frame = wire.encode_truth(_truth(7))
     assert decode_truth(frame)["tick"] == 7
     for cut in (10, len(frame) - 1):
         with pytest.raises(ValueError):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from dynamics import so3, vec3
-from fleet import wire
+from interfaces import wire
 
 
 def read_truth(path: Path) -> dict[int, wire.Truth]:

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.config_source import ConfigError
 from groundstation.missions import schema
+from interfaces.config_source import ConfigError
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FLEET = str(Path(sys.executable).with_name("fleet"))

@@ -61,6 +61,20 @@ def test_two_drones_grasp_lift_and_carry_the_plank_around_a_square(tmp_path):
     assert m["min_inter_drone_distance_m"] > 1.0
 
 
+def test_four_drones_grasp_a_board_by_the_plates_its_fleet_file_lists_and_carry_it(tmp_path):
+    # The fleet lists the board's own plates (with sizes): the ground station reads them through the shared lab
+    # schema. Measured (seed 4): carry error mean 0.9 cm, max 2.6 cm, attitude 0.5°, closest drones 0.89 m.
+    code, _run_dir, summary, out = fleet_run(tmp_path, MISSIONS / "four_corners.yaml")
+    assert code == 0, out
+    m = summary["metrics"]
+    assert m["grasps"]["successes"] == 4
+    carry = next(c for c in m["carries"] if c["kind"] == "carry")
+    assert carry["carriers"] == ["q1", "q2", "q3", "q4"]
+    assert carry["mean_error_m"] < 0.05 and carry["max_error_m"] < 0.1, carry
+    assert carry["max_attitude_error_deg"] < 5.0, carry
+    assert m["min_inter_drone_distance_m"] > 0.6
+
+
 def test_the_same_seed_gives_the_same_summary_metrics(tmp_path):
     mission = tmp_path / "short.yaml"
     mission.write_text(

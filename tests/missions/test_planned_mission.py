@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.config_source import ConfigError
 from groundstation.missions import schema
 from groundstation.planning import geometry, problem_file
+from interfaces.config_source import ConfigError
 from tests.groundstation.truth import body_pose, read_truth
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.config_source import ConfigError
 from groundstation.planning import problem_file
+from interfaces.config_source import ConfigError
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 GROUNDSTATION = str(Path(sys.executable).with_name("groundstation"))

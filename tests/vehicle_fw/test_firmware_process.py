@@ -109,7 +109,7 @@ def test_qgroundcontrol_style_parameter_download_and_set(firmware):
 
 def test_mavproxy_connects_and_reads_the_parameters(firmware, tmp_path):
     """MAVProxy, non-interactive: it finds the vehicle, falls back from FTP to PARAM_*, and saves every parameter."""
-    from vehicle_fw.params import SPECS
+    from interfaces.firmware_params import SPECS
 
     mavproxy = str(Path(sys.executable).parent / "mavproxy.py")
     cmd = [

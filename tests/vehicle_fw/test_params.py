@@ -1,7 +1,8 @@
 import pytest
 import yaml
 
-from vehicle_fw.params import INT32, REAL32, SPECS, ParamError, ParameterStore, load_file
+from interfaces.firmware_params import INT32, REAL32, SPECS
+from vehicle_fw.params import ParamError, ParameterStore, load_file
 
 
 def test_every_name_fits_mavlink_and_every_default_is_within_its_bounds():

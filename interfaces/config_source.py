@@ -6,8 +6,8 @@ The document is read once with PyYAML's composer, which keeps the source marks; 
 validation errors and the semantic checks done after validation are both turned into :class:`ConfigProblem`s.
 Duplicate keys, which PyYAML would silently collapse, are problems too.
 
-Used by the ground station and by the `fleet` launcher/CLI, which validates fleet files and missions before it
-starts anything (DESIGN.md §3).
+Part of the contract between the processes: the ground station reads missions, labs and planning problems with it,
+and the fleet reads fleet files and validates missions before it starts anything (architecture.md §3).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ no ground station: it takes part in lockstep (liveliness token gs/alive, then th
 reads the vehicles' mocap frames from the ticks, and sends each firmware attitude setpoints from a plain altitude
 PD. Everything it does
 depends only on the tick and on what it received before that tick, so a lockstep run with it is reproducible.
-Used by the world's determinism test and by the launcher benchmark.
+Used by the world's determinism test and by the fleet benchmark.
 """
 
 from __future__ import annotations
@@ -16,10 +16,9 @@ import numpy as np
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from fleet import wire
-from fleet.bus import session_config
 from fleet.config import FleetConfig
-from interfaces import lockstep
+from interfaces import lockstep, wire
+from interfaces.zenoh_session import GS_ALIVE, key, session_config
 
 GRAVITY = 9.81
 
@@ -31,7 +30,7 @@ class ScriptedDriver:
         self.arm_tick = arm_tick
         prefix = cfg.zenoh.prefix
         self.session = zenoh.open(session_config(connect=[cfg.zenoh.endpoint]))
-        self.token = self.session.liveliness().declare_token(f"{prefix}/gs/alive")
+        self.token = self.session.liveliness().declare_token(key(prefix, GS_ALIVE))
         self.world = lockstep.address(cfg.zenoh.endpoint)
         self.link = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.link.bind((self.world[0], 0))

@@ -1,4 +1,6 @@
-"""A simulated lab (world + firmware processes) for closed-loop ground-station tests, and the usual flight prelude."""
+"""A simulated lab (world and firmware processes, lockstep) flown by a GroundStation in this process, and the usual
+flight prelude (take-off, grasp, a load-tracking run): the harness of the closed-loop ground-station tests and of the
+ground-station benchmarks. It composes the fleet and the ground station, which only a composition root may do."""
 
 from __future__ import annotations
 
@@ -9,10 +11,10 @@ import numpy as np
 
 from dynamics.trajectories import Hold, RampedCircle, SinusoidalSpline
 from fleet import fleet_file, launcher
-from groundstation import lab as gs_lab
 from groundstation.engine import GroundStation, GroundStationOptions
+from interfaces import lab as gs_lab
 
-FLEETS = Path(__file__).resolve().parents[2] / "missions" / "fleets"
+FLEETS = Path(__file__).resolve().parents[1] / "missions" / "fleets"  # the shipped fleet files of this checkout
 
 
 @contextlib.contextmanager

@@ -1,0 +1,248 @@
+"""The lab: the vehicles that fly and the payloads they may carry, as every process reads it from a fleet file.
+
+One schema, two readers. The ground station reads a lab as this module describes it and ignores everything else in
+the file, so a real lab's file can be short; the simulated lab's fleet file (`fleet/config.py`) extends each model
+here with its physics (inertia, IMU noise, motor coefficients, obstacles, faults, …) and forbids unknown keys.
+What is here is what both sides must agree on:
+
+    vehicles[i].name, .airframe.mass [kg], .airframe.motor.{max_thrust [N per motor], time_constant [s]},
+    .cable.{length [m], attachment [m, body FLU]}, .gripper.{mass [kg], size [m]}, .initial.{position [m], yaw_deg},
+    .mavlink.{sysid, host, mav_port, api_port, gcs_port, hil_port, profile}
+    world.payloads[j].{name, shape, size, mass, inertia, plates[k].{name, position, size, thickness}},
+    world.mocap.{rate, forward}, clock, zenoh.{endpoint, prefix}, seed
+
+Defaults are the simulated lab's (architecture.md §1, §5; dissertation §6.6). Names are identifiers: they become
+zenoh keys and body names. Units SI; positions world ENU.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from dynamics import rigid_payload
+from interfaces import config_source
+from interfaces import ports as port_rules
+from interfaces.config_source import ConfigError
+
+Vec3 = tuple[float, float, float]
+NAME = r"^[A-Za-z][A-Za-z0-9_]*$"
+
+
+class LabModel(BaseModel):
+    """What a reader does not know it ignores (the fleet's models forbid it instead)."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+
+class Motor(LabModel):
+    max_thrust: float = Field(default=5.0, gt=0)  # N per motor
+    time_constant: float = Field(default=0.03, gt=0)  # s, rotor speed lag (thrust ∝ speed² lags by about half)
+
+
+class Airframe(LabModel):
+    mass: float = Field(default=0.75, gt=0)  # kg
+    motor: Motor = Motor()
+
+
+class Cable(LabModel):
+    length: float = Field(default=0.8, gt=0)  # m
+    attachment: Vec3 = (0.0, 0.0, -0.03)  # m, on the quadrotor, body FLU (default: bottom of the frame)
+
+
+class Gripper(LabModel):
+    mass: float = Field(default=0.11, gt=0)  # kg (§6.6)
+    size: Vec3 = (0.05, 0.05, 0.04)  # m, the electromagnet's box; the cable is tied to the centre of its top face
+
+
+class Pose(LabModel):
+    position: Vec3  # m, world; for a vehicle the centre of mass, for a payload its centre
+    yaw_deg: float = 0.0  # deg about world +z (ENU: 0 = east)
+
+
+class Mavlink(LabModel):
+    sysid: int | None = Field(default=None, ge=1, le=250)  # default: the vehicle's number (1-based)
+    host: str = "127.0.0.1"  # the vehicle's address
+    mav_port: int | None = Field(default=None, ge=1, le=65535)  # the vehicle's port (default 14580+i)
+    api_port: int | None = Field(default=None, ge=1, le=65535)  # the ground station's port for it (14540+i)
+    gcs_port: int = Field(default=port_rules.GCS_PORT, ge=1, le=65535)  # QGroundControl / MAVProxy
+    hil_port: int | None = Field(default=None, ge=1, le=65535)  # simulated: world ↔ firmware (default 4560+i)
+    profile: Literal["px4", "ardupilot"] = "px4"  # how the ground station drives the autopilot (architecture.md §5)
+
+
+class Vehicle(LabModel):
+    name: str = Field(min_length=1, pattern=NAME)
+    airframe: Airframe = Airframe()
+    cable: Cable = Cable()
+    gripper: Gripper = Gripper()
+    initial: Pose | None = None  # required in a simulated lab
+    mavlink: Mavlink = Mavlink()
+
+    @property
+    def max_thrust(self) -> float:
+        """Total thrust of the four motors [N]: the scale of MAVLink's normalised thrust."""
+        return 4.0 * self.airframe.motor.max_thrust
+
+    @property
+    def gripper_attachment(self) -> np.ndarray:
+        """Where the cable meets the gripper, in the gripper's body frame [m]."""
+        return np.array([0.0, 0.0, self.gripper.size[2] / 2])
+
+
+class Plate(LabModel):
+    name: str = Field(min_length=1, pattern=NAME)
+    position: Vec3  # m, centre of the plate's outer face, payload body frame
+    size: tuple[float, float] = Field(default=(0.1, 0.1))  # m (§6.6: 10 cm × 10 cm steel plates)
+    thickness: float = Field(default=0.002, gt=0)  # m
+
+    @model_validator(mode="after")
+    def _positive_size(self):
+        if min(self.size) <= 0:
+            raise ValueError("size must be positive in both directions")
+        return self
+
+
+class Payload(LabModel):
+    name: str = Field(min_length=1, pattern=NAME)
+    shape: Literal["cube", "plank", "triangle", "box"]
+    size: Vec3 | None = None  # m; cube: edge×3, plank: length, width, thickness, triangle: side, -, thickness
+    mass: float | None = Field(default=None, gt=0)  # kg
+    inertia: Vec3 | None = None  # kg·m² about the centre, body axes; from the shape if omitted
+    plates: list[Plate] | None = None  # default per shape
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if self.size is not None and min(self.size) <= 0:
+            raise ValueError("size must be positive in every direction")
+        return self
+
+    @property
+    def dimensions(self) -> Vec3:
+        return self.size or rigid_payload.DEFAULT_SIZE[self.shape]
+
+    @property
+    def total_mass(self) -> float:
+        return self.mass or rigid_payload.DEFAULT_MASS[self.shape]
+
+    @property
+    def inertia_diagonal(self) -> np.ndarray:
+        """Body-frame principal inertia: given, or from the shape (:func:`dynamics.rigid_payload.shape_inertia`)."""
+        if self.inertia is not None:
+            return np.asarray(self.inertia, dtype=float)
+        return rigid_payload.shape_inertia(self.shape, self.dimensions, self.total_mass)
+
+    @property
+    def plate_list(self) -> list[Plate]:
+        """The plates as listed, or the shape's default ones."""
+        if self.plates is not None:
+            return list(self.plates)
+        return [Plate(name=n, position=pos) for n, pos in rigid_payload.default_plates(self.shape, self.dimensions)]
+
+    @property
+    def plate_positions(self) -> dict[str, np.ndarray]:
+        """Plate name → centre of its outer face in the payload frame [m]."""
+        return {p.name: np.array(p.position) for p in self.plate_list}
+
+    def plate(self, name: str) -> Plate:
+        for p in self.plate_list:
+            if p.name == name:
+                return p
+        raise KeyError(f"payload {self.name!r} has no plate {name!r}")
+
+
+class Mocap(LabModel):
+    rate: float = Field(default=100.0, gt=0)  # Hz
+    # Who sends each vehicle its own pose (ODOMETRY): the world, over the HIL link, as a mocap system wired to the
+    # drones would; the ground station, over MAVLink at 50 Hz, as in the real lab; or nobody (no position fix).
+    forward: Literal["world", "groundstation", "off"] = "world"
+
+
+class World(LabModel):
+    payloads: list[Payload] = Field(default_factory=list)
+    mocap: Mocap = Mocap()
+
+
+class Zenoh(LabModel):
+    endpoint: str = f"tcp/127.0.0.1:{port_rules.ZENOH_BASE_PORT}"
+    prefix: str = Field(default="skyhook/default", pattern=r"^[A-Za-z0-9_\-/]+$")
+
+
+class Lab(LabModel):
+    name: str = "fleet"
+    vehicles: list[Vehicle] = Field(min_length=1)
+    world: World = World()
+    clock: Literal["lockstep", "realtime"] = "lockstep"
+    zenoh: Zenoh = Zenoh()
+    seed: int | None = None  # the simulated world's (recorded in run summaries)
+
+    def ports(self, index: int) -> dict[str, int | str]:
+        """MAVLink identity, address and ports of vehicle ``index`` (0-based), defaults from architecture.md §5."""
+        i = index + 1
+        m = self.vehicles[index].mavlink
+        return {
+            "sysid": m.sysid or i,
+            "host": m.host,
+            "mav_port": m.mav_port or port_rules.mav_port(i),
+            "api_port": m.api_port or port_rules.api_port(i),
+            "gcs_port": m.gcs_port,
+            "hil_port": m.hil_port or port_rules.hil_port(i),
+        }
+
+    def vehicle(self, name: str) -> Vehicle:
+        for v in self.vehicles:
+            if v.name == name:
+                return v
+        raise KeyError(f"no vehicle named {name!r} (known: {[v.name for v in self.vehicles]})")
+
+    def vehicle_index(self, name: str) -> int:
+        return next(i for i, v in enumerate(self.vehicles) if v.name == name)
+
+    def payload(self, name: str) -> Payload:
+        for p in self.world.payloads:
+            if p.name == name:
+                return p
+        raise KeyError(f"no payload named {name!r} (known: {[p.name for p in self.world.payloads]})")
+
+    def body_names(self) -> list[str]:
+        """Every tracked body's name: each vehicle, its gripper (``<name>_gripper``), each payload."""
+        names = []
+        for v in self.vehicles:
+            names += [v.name, f"{v.name}_gripper"]
+        return names + [p.name for p in self.world.payloads]
+
+    @property
+    def gs_forwards_mocap(self) -> bool:
+        return self.world.mocap.forward == "groundstation"
+
+
+def load(path: str | Path) -> Lab:
+    """Read a fleet file (YAML, or the launcher's resolved JSON) as a :class:`Lab`; problems raise ConfigError with
+    their file, line and path."""
+    return from_source(config_source.load(path))
+
+
+def from_source(src: config_source.ConfigSource, data=None, prefix: tuple = ()) -> Lab:
+    """Validate a parsed document (or the sub-tree ``data`` at ``prefix``, for a fleet inlined in a mission)."""
+    data = src.data if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError([src.problem(prefix, "expected a fleet: a mapping with 'vehicles' (and 'world')")])
+    try:
+        lab = Lab.model_validate(data)
+    except pydantic.ValidationError as exc:
+        raise ConfigError(src.problems_from(exc, prefix)) from None
+    problems = []
+    seen: dict[str, int] = {}
+    for i, v in enumerate(lab.vehicles):
+        if v.name in seen:
+            problems.append(src.problem((*prefix, "vehicles", i, "name"), f"vehicle name {v.name!r} is used twice"))
+        seen[v.name] = i
+        if not math.isfinite(v.cable.length):
+            problems.append(src.problem((*prefix, "vehicles", i, "cable", "length"), "must be finite"))
+    if problems:
+        raise ConfigError(problems)
+    return lab

@@ -1,0 +1,39 @@
+"""The lab's zenoh sessions and keys (docs/architecture.md §6, docs/interfaces.md): peer mode, scouting off, one
+explicit endpoint per run; every key lives under the run's prefix (``skyhook/<run>``).
+
+The world listens on the endpoint; the ground station, a mocap bridge, tools and tests connect to it. Payloads are
+in :mod:`interfaces.wire`.
+"""
+
+from __future__ import annotations
+
+import json
+
+import zenoh
+
+MOCAP_FRAME = "mocap/frame"  # world or mocap bridge → ground station, blocking congestion control
+SIM_CLOCK = "sim/clock"  # world, every 5 ms tick
+SIM_TRUTH = "sim/truth"  # world, every tick; evaluation only
+SIM_EVENT = "sim/event"  # world, JSON events
+SIM_FAULT = "sim/fault"  # world's queryables, one per fault kind: sim/fault/<kind>
+GS_ALIVE = "gs/alive"  # liveliness token of a ground station that takes part in lockstep
+GS_STATE = "gs/state"  # ground station, one key per vehicle: gs/state/<vehicle>; congestion control DROP
+
+
+def session_config(listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
+    """A peer session with scouting off that listens on and / or connects to the given endpoints
+    (e.g. ``tcp/127.0.0.1:7447``)."""
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("scouting/gossip/enabled", "false")
+    if listen:
+        cfg.insert_json5("listen/endpoints", json.dumps(listen))
+    if connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(connect))
+    return cfg
+
+
+def key(prefix: str, name: str, *parts: str) -> str:
+    """The full key of ``name`` (one of the constants above) under a run's prefix, with any sub-parts."""
+    return "/".join([prefix.rstrip("/"), name, *parts])
