@@ -13,6 +13,7 @@ from dynamics.trajectories import Hold, RampedCircle, SinusoidalSpline
 from fleet import fleet_file, launcher
 from groundstation.engine import GroundStation, GroundStationOptions
 from interfaces import lab as gs_lab
+from interfaces.wire import CableMode
 
 FLEETS = Path(__file__).resolve().parents[1] / "missions" / "fleets"  # the shipped fleet files of this checkout
 
@@ -80,7 +81,9 @@ def grasp(gs: GroundStation, payload: str, plates: dict[str, str], approach: flo
     for name in plates:
         # Deep enough below the plate that the PD's pull-down exceeds the gripper's weight and the cable slackens.
         fly_gripper_to(gs, name, tops[name] - np.array([0, 0, 0.45]), 3.0)
-    gs.run_until(lambda: all(gs.vehicles[n].cable_mode == "slack" for n in plates), 8.0, "slack cables on the plates")
+    gs.run_until(
+        lambda: all(gs.vehicles[n].cable_mode == CableMode.SLACK for n in plates), 8.0, "slack cables on the plates"
+    )
     gs.run_for(1.0)
 
 

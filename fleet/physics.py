@@ -29,9 +29,7 @@ from numba import njit
 from dynamics import motor, so3
 from fleet import mjcf
 from fleet.config import FleetConfig
-
-FIRMWARE_STEP = 1.0 / 800.0  # s
-FIRMWARE_STEP_US = 1250  # µs: the world's time is an integer count of these, so it never drifts
+from interfaces.timing import FIRMWARE_STEP, FIRMWARE_STEP_US  # the world's time counts steps: it never drifts
 
 
 @dataclass

@@ -47,10 +47,10 @@ from fleet.mocap import MocapEmulator
 from fleet.physics import FIRMWARE_STEP, Event, LabPhysics
 from interfaces import lockstep, scheduling, wire
 from interfaces import zenoh_session as zs
+from interfaces.timing import STEPS_PER_TICK
 
 log = logging.getLogger("fleet.world")
 
-TICK_STEPS = 4  # firmware steps per ground-station tick (5 ms)
 DEAD_AFTER = 2.0  # s of wall time without a reply before a vehicle is declared dead
 ACK_TIMEOUT = 10.0  # s of wall time a registered ground station may take to acknowledge a tick
 STATS_PERIOD = 1.0  # s of wall time between stats-file writes
@@ -209,7 +209,7 @@ class World:
             self.timing.add(GS_WAIT, self._acked_at - start)
         tick_start = time.perf_counter()
         self._take_fault_requests()
-        for j in range(TICK_STEPS):
+        for j in range(STEPS_PER_TICK):
             if j == 0:
                 # The clock goes out as soon as the firmwares have answered this I/O point (and sent their
                 # telemetry), before the truth is encoded and the physics integrates the step, so the ground

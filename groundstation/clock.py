@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 from groundstation.links.bus import GroundBus
 from groundstation.links.lockstep import GroundLockstepLink
+from interfaces.timing import TICK_US
 from interfaces.wire import MocapFrame
-
-TICK_US = 5000  # 200 Hz
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ The programmatic API: :class:`GroundStation` with :meth:`~GroundStation.step`, :
 
 from __future__ import annotations
 
+import enum
 import math
 import select
 import time
@@ -34,7 +35,7 @@ import numpy as np
 from dynamics import so3, vec3
 from dynamics.quadrotor import E3, heading
 from dynamics.trajectories import SinusoidalSpline
-from groundstation.clock import TICK_US, LockstepClock, RealtimeClock, Tick
+from groundstation.clock import LockstepClock, RealtimeClock, Tick
 from groundstation.control.agent import Command
 from groundstation.control.cbf import CbfFilter, CbfParams, commanded_accelerations
 from groundstation.control.centralized import CarrierModel, CentralizedPayloadControl, PayloadPose
@@ -46,9 +47,10 @@ from groundstation.links.drone_manager import DroneManager, LinkParams, Operatio
 from groundstation.links.lockstep import GroundLockstepLink
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
 from groundstation.links.profiles import PROFILES
-from groundstation.vehicle import Vehicle
+from groundstation.vehicle import Task, Vehicle
 from interfaces import wire
 from interfaces.lab import Lab
+from interfaces.timing import TICK_US
 
 DISTURBANCE_LIMIT = 5.0  # m/s², per axis, on the CBF's disturbance estimate (a crash is not a disturbance)
 
@@ -112,6 +114,11 @@ class _DisturbanceState:
         self.estimate = np.zeros((n, 3))  # m/s²
 
 
+class CarryPhase(enum.StrEnum):
+    TENSIONING = "tensioning"  # each carrier climbs by π_Q until its cable is taut above its gripper
+    CARRYING = "carrying"  # the centralized law flies the payload's reference
+
+
 class CarryGroup:
     """A centralized carry (§6.4): one payload, its carriers, a payload trajectory with a constant attitude.
 
@@ -129,7 +136,7 @@ class CarryGroup:
         self.control: CentralizedPayloadControl | None = None
         self.reference = None
         self.t0 = t
-        self.phase = "tensioning"
+        self.phase = CarryPhase.TENSIONING
         self.taut_since: float | None = None
         self.settle = 0.5  # s
 
@@ -234,13 +241,13 @@ class GroundStation:
         commands: dict[str, Command] = {}
         for v in self.vehicles.values():
             v.cbf_modified = False
-            if v.state is None or v.task in ("idle", "group"):
+            if v.state is None or v.task in (Task.IDLE, Task.GROUP):
                 continue
             cmd = v.compute(t)
             if cmd is not None:
                 commands[v.name] = cmd
         for g in self.groups:
-            if g.phase == "tensioning":
+            if g.phase == CarryPhase.TENSIONING:
                 self._tension(g, t)
                 continue
             payload = self.intake[g.payload]
@@ -254,7 +261,7 @@ class GroundStation:
         return commands
 
     def _tension(self, g: CarryGroup, t: float) -> None:
-        done = all(v.task == "position" and t - v.t0 >= v.reference.duration for v in g.vehicles)
+        done = all(v.task == Task.POSITION and t - v.t0 >= v.reference.duration for v in g.vehicles)
         if not (done and all(v.state is not None and v.state.taut for v in g.vehicles)):
             g.taut_since = None
             return
@@ -263,7 +270,7 @@ class GroundStation:
             return
         g.control = g.make_control()
         g.reference = PointReference(g.trajectory, g.duration)
-        g.t0, g.phase = t, "carrying"
+        g.t0, g.phase = t, CarryPhase.CARRYING
         for v in g.vehicles:
             v.join_group()
         self.event("carry", None, f"{g.payload}: cables taut, centralized carry by {[v.name for v in g.vehicles]}")
@@ -286,7 +293,7 @@ class GroundStation:
         vel = np.array([v.state.v_Q for v in flying])
         F = np.array([c.F if c is not None else _ZERO3 for c in cmds])
         m = np.array([c.design_mass if c is not None else 0.0 for c in cmds])
-        active = np.array([v.task != "idle" for v in flying])
+        active = np.array([v.task != Task.IDLE for v in flying])
         tau = self.options.cbf.disturbance_tau
         alpha_ref = commanded_accelerations(
             F, m, vel, d.v_prev, d.alpha, d.has_alpha, d.estimate, active, TICK_US * 1e-6, tau or 0.0, DISTURBANCE_LIMIT
@@ -330,7 +337,7 @@ class GroundStation:
             lost = v.quad.stamp_us is not None and v.quad.age(now) > self.options.mocap_timeout
             if lost != self._mocap_lost[v.name]:
                 self._mocap_lost[v.name] = lost
-                if lost and v.task != "idle":
+                if lost and v.task != Task.IDLE:
                     why = f"{v.name}: mocap lost for {self.options.mocap_timeout:g} s; landing on its own estimate"
                     self.event("mocap_lost", v.name, why)
                     self._leave_groups(v)
@@ -410,7 +417,7 @@ class GroundStation:
             raise LookupError(f"payload {payload!r} has never been seen by mocap")
         vehicles = [self.vehicles[n] for n in names]
         for g in self.groups:
-            if g.payload == payload and g.vehicles == vehicles and g.phase == "carrying" and yaw is None:
+            if g.payload == payload and g.vehicles == vehicles and g.phase == CarryPhase.CARRYING and yaw is None:
                 # The same carriers already hold it: go on with the same law (and attachments), new reference.
                 g.trajectory, g.duration = trajectory, duration
                 g.reference, g.t0 = PointReference(trajectory, duration), self.t

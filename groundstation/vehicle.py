@@ -14,6 +14,7 @@ the controller must hold up what hangs from it, and nothing when it rests on the
 
 from __future__ import annotations
 
+import enum
 import math
 
 import numpy as np
@@ -33,6 +34,7 @@ from groundstation.estimation.cable import CableEstimator, CableEstimatorParams
 from groundstation.links.drone_manager import DroneManager, Operation
 from groundstation.links.mocap_intake import NEVER, BodyTrack
 from interfaces.lab import Vehicle as LabVehicle
+from interfaces.wire import CableMode
 
 
 @njit(cache=True)
@@ -74,6 +76,15 @@ def pair_points(X, stamps, quad, grip, gripper_seen, now_us, attachment, top, l)
     return out
 
 
+class Task(enum.StrEnum):
+    """What a vehicle is doing for the ground station."""
+
+    IDLE = "idle"  # nothing commanded (on the ground, or handed back)
+    POSITION = "position"  # π_Q on a quadrotor reference
+    PAYLOAD = "payload"  # its own load: F_ff, or GeoPD / VMPC inside the hybrid modes
+    GROUP = "group"  # a share of a centralized carry (the CarryGroup computes its command)
+
+
 class Vehicle:
     def __init__(
         self,
@@ -100,7 +111,7 @@ class Vehicle:
         self.hybrid_params = hybrid or HybridParams()
         yaw = math.radians(spec.initial.yaw_deg) if spec.initial is not None else 0.0
         self.yaw = yaw
-        self.task = "idle"
+        self.task = Task.IDLE
         self.controller = None
         self.reference = None
         self.t0 = 0.0  # s, when the current reference started
@@ -144,7 +155,7 @@ class Vehicle:
 
     # --- tasks ----------------------------------------------------------------------------------------------
     def idle(self) -> None:
-        self.task, self.controller, self.reference = "idle", None, None
+        self.task, self.controller, self.reference = Task.IDLE, None, None
         self.manager.stop_setpoints()
 
     def track_position(
@@ -155,7 +166,7 @@ class Vehicle:
         self.yaw = self.yaw if yaw is None else yaw
         self.reference = QuadrotorReference(trajectory, self.yaw, duration, self.m_Q)
         self.controller = PositionControl(self.hanging_mass(), gains, l1)
-        self.task, self.t0 = "position", t
+        self.task, self.t0 = Task.POSITION, t
 
     def hover(self, t: float, position: np.ndarray | None = None) -> None:
         """Hold ``position`` (default: where the vehicle is now)."""
@@ -187,38 +198,38 @@ class Vehicle:
             self.controller = HybridPayloadControl(payload, self.m_Q, m_L, self.hybrid_params)
         else:
             raise ValueError(f"{self.name}: unknown payload controller {controller!r} (feedforward, geopd, vmpc)")
-        self.task, self.t0 = "payload", t
+        self.task, self.t0 = Task.PAYLOAD, t
 
     def join_group(self) -> None:
-        self.task, self.controller, self.reference = "group", None, None
+        self.task, self.controller, self.reference = Task.GROUP, None, None
 
     @property
     def controller_name(self) -> str:
-        if self.task == "idle":
+        if self.task == Task.IDLE:
             return "idle"
-        if self.task == "group":
+        if self.task == Task.GROUP:
             return "centralized"
         if isinstance(self.controller, HybridPayloadControl):
-            return self.controller.active if self.controller.mode == "taut" else "position"
+            return self.controller.active if self.controller.mode == CableMode.TAUT else "position"
         return self.controller.name
 
     @property
-    def cable_mode(self) -> str:
+    def cable_mode(self) -> CableMode:
         if isinstance(self.controller, HybridPayloadControl):
             return self.controller.mode
         if self.gripper is None:
-            return "none"
-        return "slack" if self.cable.slack else "taut"
+            return CableMode.NONE
+        return CableMode.SLACK if self.cable.slack else CableMode.TAUT
 
     def compute(self, t: float) -> Command | None:
         """This tick's command for a per-vehicle task (None when idle or in a group)."""
         s = self.state
-        if self.task == "position":
+        if self.task == Task.POSITION:
             ref = self.reference.at(t - self.t0)
             self.controller.mass = self.hanging_mass()
             cmd = self.controller.compute(s, ref)
             self.x_ref, self.error = ref.x, s.x_Q - ref.x
-        elif self.task == "payload":
+        elif self.task == Task.PAYLOAD:
             ref = self.reference.at(t - self.t0)
             if isinstance(self.controller, HybridPayloadControl):
                 cmd = self.controller.compute(s, ref, t)

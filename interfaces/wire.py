@@ -26,6 +26,7 @@ truncated, trailing bytes, bad UTF-8), never anything else, so a bad sample cann
 
 from __future__ import annotations
 
+import enum
 import json
 import struct
 from dataclasses import dataclass
@@ -42,8 +43,18 @@ _TRUTH_VEHICLE = struct.Struct("<6dBB")
 _STATE_HEAD = struct.Struct("<4sHHQqBB")
 _STATE_BODY = struct.Struct("<28d")
 
+
+class CableMode(enum.StrEnum):
+    """What a vehicle's cable is doing, as the ground station flies it (the hybrid modes of dissertation Fig. 6.4)."""
+
+    NONE = "none"  # no gripper on this vehicle
+    TAUT = "taut"
+    SLACK = "slack"
+    SETTLING = "settling"  # slack → taut: the quadrotor alone until the relative speed along the cable settles
+
+
 CONTROLLERS = ("idle", "position", "feedforward", "geopd", "vmpc", "centralized", "hover", "land")
-CABLE_MODES = ("none", "taut", "slack", "settling")
+CABLE_MODES = tuple(CableMode)  # gs/state's u8 cable_mode indexes this
 FLAG_LINK, FLAG_MOCAP, FLAG_ARMED, FLAG_OFFBOARD = 1, 2, 4, 8
 FLAG_TAUT, FLAG_CBF, FLAG_FALLBACK, FLAG_VEKF = 16, 32, 64, 128
 

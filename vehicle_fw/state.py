@@ -17,8 +17,10 @@ import enum
 
 import numpy as np
 
+from interfaces.timing import FIRMWARE_STEP
+
 HISTORY = 128  # steps of past estimates kept for delayed mocap fusion (160 ms at 800 Hz)
-NOMINAL_STEP = 1.0 / 800.0  # s
+NOMINAL_STEP = FIRMWARE_STEP  # s
 N_MOTORS = 4
 
 

@@ -32,6 +32,7 @@ from dynamics.quadrotor import GRAVITY
 from groundstation.control.agent import AgentState, Command
 from groundstation.control.position import limit_tilt
 from groundstation.control.reference import PayloadSample
+from interfaces.timing import TICK
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ def geopd_force(x_L, v_L, q, omega, ref_x, ref_v, ref_a, ref_omega, ref_omega_do
 class GeoPdControl:
     name = "geopd"
 
-    def __init__(self, m_Q: float, m_L: float, l: float, gains: GeoPdGains | None = None, tick: float = 0.005):
+    def __init__(self, m_Q: float, m_L: float, l: float, gains: GeoPdGains | None = None, tick: float = TICK):
         self.m_Q, self.m_L, self.l = m_Q, m_L, l
         self.tick = tick  # s, the period compute() is called at (for the integral)
         self.integral = np.zeros(3)  # m·s

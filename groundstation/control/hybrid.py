@@ -22,8 +22,9 @@ import numpy as np
 from groundstation.control.agent import AgentState, Command
 from groundstation.control.position import PositionControl, PositionGains
 from groundstation.control.reference import PayloadSample, QuadrotorSample
+from interfaces.wire import CableMode
 
-TAUT, SLACK, SETTLING = "taut", "slack", "settling"
+TAUT, SLACK, SETTLING = CableMode.TAUT, CableMode.SLACK, CableMode.SETTLING
 
 
 @dataclass(frozen=True)

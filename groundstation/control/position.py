@@ -30,6 +30,7 @@ from numba import njit
 from dynamics.quadrotor import E3, GRAVITY
 from groundstation.control.agent import AgentState, Command
 from groundstation.control.reference import QuadrotorSample
+from interfaces.timing import TICK
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class PositionL1Params:
     a_s: float = 10.0  # 1/s, predictor pole
     cutoff: float = 4.0  # rad/s, bandwidth ω_c of C(s)
     max_force: float = 5.0  # N, |σ̂| per axis
-    dt: float = 0.005  # s, the tick
+    dt: float = TICK  # s, the tick
 
 
 class PositionL1:

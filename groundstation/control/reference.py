@@ -23,8 +23,7 @@ import numpy as np
 from dynamics import flatness
 from dynamics.quadrotor import QuadrotorParams
 from dynamics.suspended_payload import SuspendedPayloadParams
-
-TICK = 0.005  # s
+from interfaces.timing import TICK
 
 
 def _grid(duration: float, dt: float) -> np.ndarray:

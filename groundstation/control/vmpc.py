@@ -70,6 +70,7 @@ from dynamics import linearization, vec3
 from dynamics.flatness import SuspendedPayloadReference
 from dynamics.quadrotor import E3
 from dynamics.suspended_payload import SuspendedPayloadParams
+from interfaces.timing import TICK
 
 NX = 10  # reduced error state [e_x, e_v, η, ν]
 NU = 3  # δF [N], world
@@ -85,7 +86,7 @@ _DARE_MAX_STEPS = 60  # doubling steps; 60 covers closed-loop spectral radii up 
 class VmpcParams:
     N: int = 20  # prediction steps
     h: float = 0.05  # s, prediction step (see the module docstring)
-    tick: float = 0.005  # s, period at which solve() is called (warm-start shift)
+    tick: float = TICK  # s, period at which solve() is called (warm-start shift)
     # Diagonal state weights for [e_x (m), e_v (m/s), e_q (rad), e_ω (rad/s)], each block x, y, z (world).
     Q_x: tuple[float, ...] = (100.0, 100.0, 100.0, 10.0, 10.0, 10.0, 4.0, 4.0, 4.0, 0.2, 0.2, 0.2)
     # 1/N², weights on δF. 0.1 is best on the ideal model (6.1); in the simulated lab, whose attitude loop and

@@ -21,6 +21,7 @@ import numpy as np
 
 from groundstation.missions import schema, steps
 from groundstation.missions.runlog import RunLog, StepRecord
+from groundstation.vehicle import Task
 from interfaces import wire
 
 ABORT_HOVER = 2.0  # s of hover before the abort lands the vehicles
@@ -190,7 +191,7 @@ class MissionRunner:
             log.x_Q[n].append(s.x_Q.copy() if s is not None else nan3)
             log.x_A[n].append(s.x_A.copy() if s is not None else nan3)
             log.x_L[n].append(s.x_L.copy() if s is not None else nan3)
-            log.position_error[n].append(float(np.linalg.norm(v.error)) if v.task != "idle" else math.nan)
+            log.position_error[n].append(float(np.linalg.norm(v.error)) if v.task != Task.IDLE else math.nan)
             theta = v.manager.telemetry.l1_theta
             log.l1_theta[n].append(np.array(theta, float) if theta is not None else nan3)
             if self.recorder is not None and s is not None:

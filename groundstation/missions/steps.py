@@ -33,8 +33,10 @@ import numpy as np
 from dynamics.quadrotor import E3
 from dynamics.trajectories import Hold, Piecewise, RampedCircle, SinusoidalSpline
 from groundstation.control.position import PositionL1Params
+from groundstation.engine import CarryPhase
 from groundstation.links.drone_manager import Operation
 from groundstation.missions import schema
+from interfaces.wire import CableMode
 
 Ticks = Generator[None, None, None]
 
@@ -267,7 +269,7 @@ def grasp(ctx: Context, s: schema.Grasp, metrics: dict) -> Ticks:
         yield from operation(ctx, v.grab())
         # descend until the cable goes slack on contact
         v.track_payload(SinusoidalSpline(above, rest - PRESS_DEPTH * E3, 3.0), 3.0, ctx.t, controller)
-        yield from until(ctx, lambda: v.cable_mode == "slack", 8.0, f"{s.vehicle}'s cable slack on the plate")
+        yield from until(ctx, lambda: v.cable_mode == CableMode.SLACK, 8.0, f"{s.vehicle}'s cable slack on the plate")
         yield from during(ctx, 1.0)
         rest = plate_point(ctx, payload, plate, v)
         offset = horizontal(v.state.x_L - rest)
@@ -280,7 +282,7 @@ def grasp(ctx: Context, s: schema.Grasp, metrics: dict) -> Ticks:
             continue
         # re-tension, then the lift test with the load's share of the payload accounted for
         v.track_payload(Hold(rest), 0.0, ctx.t, controller)
-        yield from until(ctx, lambda: v.cable_mode == "taut", 8.0, f"{s.vehicle}'s cable taut again")
+        yield from until(ctx, lambda: v.cable_mode == CableMode.TAUT, 8.0, f"{s.vehicle}'s cable taut again")
         plate_z0, gripper_z0 = plate_point(ctx, payload, plate, v)[2], v.state.x_L[2]
         v.carried_mass = ctx.share(payload)
         v.track_payload(SinusoidalSpline(rest, rest + LIFT_TEST * E3, 1.0), 1.0, ctx.t, controller)
@@ -409,8 +411,8 @@ def _carry_along(
         for n in by:
             ctx.vehicle(n).carried_mass = 0.0
         group = gs.carry(payload, list(by), traj, duration)
-        if group.phase == "tensioning":
-            yield from until(ctx, lambda: group.phase == "carrying" or group not in gs.groups, 15.0,
+        if group.phase == CarryPhase.TENSIONING:
+            yield from until(ctx, lambda: group.phase == CarryPhase.CARRYING or group not in gs.groups, 15.0,
                              f"taut cables under {payload}")  # fmt: skip
             if group not in gs.groups:
                 raise StepFailedError(f"the carry of {payload} was interrupted")

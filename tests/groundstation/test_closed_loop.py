@@ -14,7 +14,7 @@ import numpy as np
 from dynamics.trajectories import SinusoidalSpline
 from fleet.closed_loop import grasp, simulated_lab, take_off, track_load
 from groundstation.control.cbf import CbfParams
-from groundstation.engine import GroundStationOptions
+from groundstation.engine import CarryPhase, GroundStationOptions
 from tests.groundstation.truth import cable, read_truth
 
 ATTACHMENT = np.array([0.0, 0.0, -0.03])
@@ -96,7 +96,7 @@ def test_two_drones_carry_the_plank_with_the_centralized_controller_within_5_deg
         x0 = plank.position.copy()
         goal = x0 + np.array([0.0, -0.5, 0.6])  # lift and carry 0.5 m sideways in one (6.30) segment
         group = gs.carry("plank", ["q1", "q2"], SinusoidalSpline(x0, goal, 6.0), 8.0)
-        gs.run_until(lambda: group.phase == "carrying", 10.0, "taut cables")
+        gs.run_until(lambda: group.phase == CarryPhase.CARRYING, 10.0, "taut cables")
         attitude, position = [], []
         for _ in range(round(8.0 / 0.005)):
             gs.step()
