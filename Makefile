@@ -31,7 +31,10 @@ unit: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/lint-imports
+	@# The import contracts of docs/architecture.md §3 (pyproject.toml); the full report only when one is broken.
+	@$(VENV)/bin/lint-imports --no-logo --no-cache > $(VENV)/lint-imports.txt 2>&1 \
+		&& echo "lint-imports: every import contract kept" \
+		|| { cat $(VENV)/lint-imports.txt; exit 1; }
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_dynamics.py

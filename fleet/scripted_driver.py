@@ -1,8 +1,8 @@
 """A scripted lockstep participant that flies every vehicle of a fleet up to a hover, with pymavlink and zenoh and
-no ground station: it takes part in lockstep (liveliness token gs/alive, then the lockstep link: one ACK per TICK),
-reads the vehicles' mocap frames from the ticks, and sends each firmware attitude setpoints from a plain altitude
-PD. Everything it does
-depends only on the tick and on what it received before that tick, so a lockstep run with it is reproducible.
+no ground station: it takes part in lockstep (liveliness token gs/alive, then the lockstep link's participant end,
+the ground station's own: one ACK per TICK), reads the vehicles' mocap frames from the ticks, and sends each firmware
+attitude setpoints from a plain altitude PD. Everything it does depends only on the tick and on what it received
+before that tick, so a lockstep run with it is reproducible.
 Used by the world's determinism test and by the fleet benchmark.
 """
 
@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import math
 import socket
-import time
 
 import numpy as np
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.config import FleetConfig
-from interfaces import lockstep, wire
+from interfaces import ports, wire
+from interfaces.lockstep_link import ParticipantLink
 from interfaces.zenoh_session import GS_ALIVE, key, session_config
 
 GRAVITY = 9.81
@@ -31,10 +31,8 @@ class ScriptedDriver:
         prefix = cfg.zenoh.prefix
         self.session = zenoh.open(session_config(connect=[cfg.zenoh.endpoint]))
         self.token = self.session.liveliness().declare_token(key(prefix, GS_ALIVE))
-        self.world = lockstep.address(cfg.zenoh.endpoint)
-        self.link = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.link.bind((self.world[0], 0))
-        self.mav = mavlink.MAVLink(None, srcSystem=246, srcComponent=190)
+        self.link = ParticipantLink(cfg.zenoh.endpoint)
+        self.mav = mavlink.MAVLink(None, srcSystem=ports.GS_SYSID, srcComponent=ports.GS_COMPID)
         self.socks, self.targets = [], []
         for i, v in enumerate(cfg.vehicles):
             p = cfg.ports(i)
@@ -59,24 +57,16 @@ class ScriptedDriver:
             if tick > self.last_tick:
                 self._act(tick - self.first_tick, frames)
                 self.last_tick = tick
-            self.link.sendto(lockstep.encode_ack(tick), self.world)  # (re-)acknowledge, also a repeated tick
+            self.link.ack(tick)  # (re-)acknowledge, also a repeated tick
             self.acks += 1
 
     def _next_tick(self, timeout: float) -> tuple[int, list[wire.MocapFrame]]:
-        """The next TICK (JOIN every 100 ms until the first one arrives)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.first_tick is None:
-                self.link.sendto(lockstep.JOIN, self.world)
-            self.link.settimeout(
-                lockstep.REPUBLISH if self.first_tick is None else max(deadline - time.monotonic(), 0.01)
-            )
-            try:
-                clock, frames = lockstep.decode_tick(self.link.recv(65536))
-            except TimeoutError:
-                continue
-            return wire.decode_clock(clock).tick, [wire.decode_mocap(f) for f in frames]
-        raise TimeoutError(f"no tick from the world within {timeout:g} s")
+        """The next TICK (the link sends JOIN until the first one arrives)."""
+        got = self.link.receive(timeout)
+        if got is None:
+            raise TimeoutError(f"no tick from the world within {timeout:g} s")
+        clock, frames = got
+        return clock.tick, frames
 
     def _act(self, tick: int, frames: list[wire.MocapFrame]) -> None:
         for frame in frames:

@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass
 
 from groundstation.links.bus import GroundBus
-from groundstation.links.lockstep import GroundLockstepLink
+from interfaces.lockstep_link import ParticipantLink
 from interfaces.timing import TICK_US
 from interfaces.wire import MocapFrame
 
@@ -43,7 +43,7 @@ class ClockLostError(RuntimeError):
 class LockstepClock:
     lockstep = True
 
-    def __init__(self, link: GroundLockstepLink, timeout: float = 5.0, start_timeout: float = 150.0):
+    def __init__(self, link: ParticipantLink, timeout: float = 5.0, start_timeout: float = 150.0):
         self.link = link
         self.timeout = timeout  # s of wall time between two ticks
         self.start_timeout = start_timeout  # s of wall time for the first one

@@ -44,12 +44,12 @@ from groundstation.control.reference import PointReference
 from groundstation.estimation.cable import CableEstimatorParams
 from groundstation.links.bus import GroundBus
 from groundstation.links.drone_manager import DroneManager, LinkParams, Operation, OperationError
-from groundstation.links.lockstep import GroundLockstepLink
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
 from groundstation.links.profiles import PROFILES
 from groundstation.vehicle import Task, Vehicle
 from interfaces import wire
 from interfaces.lab import Lab
+from interfaces.lockstep_link import ParticipantLink
 from interfaces.timing import TICK_US
 
 DISTURBANCE_LIMIT = 5.0  # m/s², per axis, on the CBF's disturbance estimate (a crash is not a disturbance)
@@ -166,7 +166,7 @@ class GroundStation:
                 self.vehicles[spec.name].lockstep = self.lockstep
             self.bus = GroundBus(lab.zenoh.endpoint, lab.zenoh.prefix, names, self.lockstep)
             self.clock = (
-                LockstepClock(GroundLockstepLink(lab.zenoh.endpoint)) if self.lockstep else RealtimeClock(self.bus)
+                LockstepClock(ParticipantLink(lab.zenoh.endpoint)) if self.lockstep else RealtimeClock(self.bus)
             )
         except Exception:
             for v in self.vehicles.values():

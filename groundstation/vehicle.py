@@ -32,7 +32,7 @@ from groundstation.control.position import PositionControl, PositionGains, Posit
 from groundstation.control.reference import PayloadReference, QuadrotorReference
 from groundstation.estimation.cable import CableEstimator, CableEstimatorParams
 from groundstation.links.drone_manager import DroneManager, Operation
-from groundstation.links.mocap_intake import NEVER, BodyTrack
+from groundstation.links.mocap_intake import MEAS, NEVER, POS, ROT, VEL, BodyTrack
 from interfaces.lab import Vehicle as LabVehicle
 from interfaces.wire import CableMode
 
@@ -42,11 +42,11 @@ def cable_measurement(X, quad, grip, attachment, top):
     """From the intake's state matrix (groundstation.links.mocap_intake): the raw measured cable ends of the last
     frame, z = x_L − x_A [m] (the VEKF's measurement (4.19)), their relative velocity v_L − v_A [m/s] and the
     quadrotor's b₃ (the thrust direction); rows of a (3, 3) array."""
-    R_Q = np.ascontiguousarray(X[quad, 6:15]).reshape(3, 3)
-    R_G = np.ascontiguousarray(X[grip, 6:15]).reshape(3, 3)
+    R_Q = np.ascontiguousarray(X[quad, ROT]).reshape(3, 3)
+    R_G = np.ascontiguousarray(X[grip, ROT]).reshape(3, 3)
     out = np.empty((3, 3))
-    out[0] = X[grip, 21:24] + k.matvec(R_G, top) - X[quad, 21:24] - k.matvec(R_Q, attachment)
-    out[1] = X[grip, 3:6] - X[quad, 3:6]
+    out[0] = X[grip, MEAS] + k.matvec(R_G, top) - X[quad, MEAS] - k.matvec(R_Q, attachment)
+    out[1] = X[grip, VEL] - X[quad, VEL]
     out[2] = R_Q[:, 2]
     return out
 
@@ -57,20 +57,20 @@ def pair_points(X, stamps, quad, grip, gripper_seen, now_us, attachment, top, l)
     (at most 0.1 s): rows x_Q, v_Q, x_A, x_L, v_L, then R (3 rows) and b₃ of a (9, 3) array. A gripper never seen
     is taken to hang straight down from the attachment, moving with the quadrotor."""
     out = np.empty((9, 3))
-    R = np.ascontiguousarray(X[quad, 6:15]).reshape(3, 3)
+    R = np.ascontiguousarray(X[quad, ROT]).reshape(3, 3)
     dt = min(max((now_us - stamps[quad]) * 1e-6, 0.0), 0.1)
-    out[0] = X[quad, 0:3] + X[quad, 3:6] * dt
-    out[1] = X[quad, 3:6]
+    out[0] = X[quad, POS] + X[quad, VEL] * dt
+    out[1] = X[quad, VEL]
     out[2] = out[0] + k.matvec(R, attachment)
     if gripper_seen:
         dt = min(max((now_us - stamps[grip]) * 1e-6, 0.0), 0.1)
-        R_G = np.ascontiguousarray(X[grip, 6:15]).reshape(3, 3)
-        out[3] = X[grip, 0:3] + X[grip, 3:6] * dt + k.matvec(R_G, top)
-        out[4] = X[grip, 3:6]
+        R_G = np.ascontiguousarray(X[grip, ROT]).reshape(3, 3)
+        out[3] = X[grip, POS] + X[grip, VEL] * dt + k.matvec(R_G, top)
+        out[4] = X[grip, VEL]
     else:
         out[3] = out[2]
         out[3, 2] -= l
-        out[4] = X[quad, 3:6]
+        out[4] = X[quad, VEL]
     out[5:8] = R
     out[8] = R[:, 2]
     return out

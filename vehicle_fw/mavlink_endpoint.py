@@ -28,10 +28,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames, so3
 from interfaces import mavlink_codec as codec
+from interfaces.firmware_params import INT32
 from vehicle_fw import mavlink_kernels as mk
 from vehicle_fw.commander import Result, px4_custom_mode
 from vehicle_fw.firmware import Firmware
-from vehicle_fw.params import INT32, ParameterStore
+from vehicle_fw.params import ParameterStore
 from vehicle_fw.step import MAX_DATAGRAM, SCRATCH
 
 log = logging.getLogger("vehicle_fw.mavlink")

@@ -1,12 +1,9 @@
-"""The firmware's parameter store (the specs, what every parameter is, are :mod:`interfaces.firmware_params`).
+"""The firmware's parameter store; what each parameter is (name, type, unit, default, bounds) is
+:mod:`interfaces.firmware_params`.
 
-Names follow PX4's style (≤ 16 characters, GROUP_NAME). Each parameter is REAL32 or INT32 on MAVLink. Values are
-loaded from an optional YAML file of overrides (``--params FILE``: a mapping NAME → value), checked against their
-bounds, and persisted after every change to the run directory (``--param-file``), so a restarted firmware comes
-back with what a ground station set.
-
-Default airframe: the lab quadrotor of dissertation §6.6 (about 750 g); the fleet file normally overrides the
-vehicle constants. Default gains: docs/vehicle_fw.md explains each choice.
+Values are loaded from an optional YAML file of overrides (``--params FILE``: a mapping NAME → value), checked
+against their bounds, and persisted after every change to the run directory (``--param-file``), so a restarted
+firmware comes back with what a ground station set. Default gains: docs/vehicle_fw.md explains each choice.
 """
 
 from __future__ import annotations

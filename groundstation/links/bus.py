@@ -5,7 +5,7 @@ Keys under the lab's prefix (``zenoh.prefix`` of the fleet file, e.g. ``skyhook/
     mocap/frame          subscribed in real time: every mocap frame, decoded in zenoh's thread and handed over under
                          a lock (in lockstep the frames come with each tick on the lockstep link instead)
     gs/alive             liveliness token, declared only in lockstep: "wait for my acks" (the ticks and acks
-                         themselves go over the lockstep link, groundstation.links.lockstep)
+                         themselves go over the lockstep link, interfaces.lockstep_link)
     gs/state/<vehicle>   published (drop on congestion: a slow listener must never stall the loop)
     sim/fault/<kind>     queried, without blocking (a simulated world only): :meth:`GroundBus.request_fault`
 

@@ -45,6 +45,7 @@ class IntakeParams:
 
 # The intake's state matrix: one row per track, these columns (world ENU, SI units).
 POS, VEL, ROT, OMEGA, COV, MEAS = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18), slice(18, 21), slice(21, 24)
+P11, P12, P22 = 18, 19, 20  # the columns of COV: the per-axis position/velocity covariance shared by the 3 axes
 COLUMNS = 24  # position, velocity, R (row-major), Ω (body), (P11, P12, P22), last raw position
 NEVER = np.iinfo(np.int64).min  # the stamp of a track never seen (stamps can be negative: a bridge's clock offset)
 
@@ -58,7 +59,7 @@ def frame_step(X, stamps, seen, resets, rows, z, quat, stamp, sigma_p, sigma_a, 
     Per track: a repeated or older stamp is ignored; the first sighting initialises (velocity unknown to ~1 m/s);
     otherwise the constant-velocity Kalman update shared by the three axes (white-acceleration noise σ_a², position
     variance σ_p²), the attitude as measured and the low-passed Ω = log(R_prevᵀ R)/dt. An innovation larger than
-    ``reset_jump`` [m] restarts the track at z with zero velocity and Ω. ``stamps`` (−1: never seen) are updated."""
+    ``reset_jump`` [m] restarts the track at z with zero velocity and Ω."""
     out = X.copy()
     qa = sigma_a * sigma_a
     for j in range(rows.size):
@@ -67,39 +68,39 @@ def frame_step(X, stamps, seen, resets, rows, z, quat, stamp, sigma_p, sigma_a, 
             continue
         seen[i] += 1
         R = k.from_quat(quat[j])
-        out[i, 21:24] = z[j]
-        out[i, 6:15] = R.ravel()
+        out[i, MEAS] = z[j]
+        out[i, ROT] = R.ravel()
         if stamps[i] == NEVER:
-            out[i, 0:3] = z[j]
-            out[i, 3:6] = 0.0
-            out[i, 15:18] = 0.0
-            out[i, 18], out[i, 19], out[i, 20] = sigma_p * sigma_p, 0.0, 1.0
+            out[i, POS] = z[j]
+            out[i, VEL] = 0.0
+            out[i, OMEGA] = 0.0
+            out[i, P11], out[i, P12], out[i, P22] = sigma_p * sigma_p, 0.0, 1.0
             stamps[i] = stamp
             continue
         dt = (stamp - stamps[i]) * 1e-6
         stamps[i] = stamp
-        P11, P12, P22 = X[i, 18], X[i, 19], X[i, 20]
-        P11 += dt * (2.0 * P12 + dt * P22) + qa * dt**3 / 3.0
-        P12 += dt * P22 + qa * dt * dt / 2.0
-        P22 += qa * dt
-        predicted = X[i, 0:3] + X[i, 3:6] * dt
+        p11, p12, p22 = X[i, P11], X[i, P12], X[i, P22]
+        p11 += dt * (2.0 * p12 + dt * p22) + qa * dt**3 / 3.0
+        p12 += dt * p22 + qa * dt * dt / 2.0
+        p22 += qa * dt
+        predicted = X[i, POS] + X[i, VEL] * dt
         innovation = z[j] - predicted
         if k.dot(innovation, innovation) > reset_jump * reset_jump:
-            out[i, 0:3] = z[j]
-            out[i, 3:6] = 0.0
-            out[i, 15:18] = 0.0
-            out[i, 18], out[i, 19], out[i, 20] = sigma_p * sigma_p, 0.0, 1.0
+            out[i, POS] = z[j]
+            out[i, VEL] = 0.0
+            out[i, OMEGA] = 0.0
+            out[i, P11], out[i, P12], out[i, P22] = sigma_p * sigma_p, 0.0, 1.0
             resets[i] += 1
             continue
-        S = P11 + sigma_p * sigma_p
-        K1, K2 = P11 / S, P12 / S
-        out[i, 0:3] = predicted + K1 * innovation
-        out[i, 3:6] = X[i, 3:6] + K2 * innovation
-        R_prev = np.ascontiguousarray(X[i, 6:15]).reshape(3, 3)
+        S = p11 + sigma_p * sigma_p
+        K1, K2 = p11 / S, p12 / S
+        out[i, POS] = predicted + K1 * innovation
+        out[i, VEL] = X[i, VEL] + K2 * innovation
+        R_prev = np.ascontiguousarray(X[i, ROT]).reshape(3, 3)
         measured = k.logm(k.tmatmul(R_prev, R)) / dt
         alpha = dt / (omega_tau + dt)
-        out[i, 15:18] = X[i, 15:18] + alpha * (measured - X[i, 15:18])
-        out[i, 18], out[i, 19], out[i, 20] = (1.0 - K1) * P11, (1.0 - K1) * P12, P22 - K2 * P12
+        out[i, OMEGA] = X[i, OMEGA] + alpha * (measured - X[i, OMEGA])
+        out[i, P11], out[i, P12], out[i, P22] = (1.0 - K1) * p11, (1.0 - K1) * p12, p22 - K2 * p12
     return out
 
 

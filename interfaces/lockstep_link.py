@@ -1,4 +1,5 @@
-"""The ground station's end of the lockstep link (interfaces.lockstep): ticks from the world, acknowledgements back.
+"""A participant's end of the lockstep link (interfaces.lockstep): ticks from the world, acknowledgements back. The
+ground station uses it, and so does the fleet's scripted driver that stands in for one.
 
 One UDP socket, sending to the world's lockstep address (the host and port number of the lab's zenoh endpoint).
 Until the first tick arrives it sends JOIN every REPUBLISH seconds; afterwards the world sends each tick to where the
@@ -13,7 +14,7 @@ import time
 from interfaces import lockstep, wire
 
 
-class GroundLockstepLink:
+class ParticipantLink:
     def __init__(self, endpoint: str):
         self.world = lockstep.address(endpoint)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
