@@ -16,11 +16,11 @@ r × Rᵀ(−m_a g e₃) = −m_a g (r × Rᵀ e₃); the printed +m_a g (r × R
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
 from dynamics import so3, vec3
+from dynamics.rigid_body import RigidBodyState
 
 GRAVITY = 9.81  # m/s², the value MuJoCo and the dissertation's simulations use
 E3 = np.array([0.0, 0.0, 1.0])
@@ -37,22 +37,8 @@ class QuadrotorParams:
         return np.linalg.inv(self.inertia)
 
 
-class QuadrotorState(NamedTuple):
-    x: np.ndarray  # m, world
-    v: np.ndarray  # m/s, world
-    R: np.ndarray  # body → world
-    Omega: np.ndarray  # rad/s, body
-
-    def pack(self) -> np.ndarray:
-        return np.concatenate([self.x, self.v, self.R.reshape(9), self.Omega])
-
-    @classmethod
-    def unpack(cls, y: np.ndarray) -> QuadrotorState:
-        return cls(y[0:3], y[3:6], y[6:15].reshape(3, 3), y[15:18])
-
-
 def derivative(
-    state: QuadrotorState,
+    state: RigidBodyState,
     f: float,
     M: np.ndarray,
     params: QuadrotorParams,
@@ -91,7 +77,7 @@ def added_mass_gravity_torque(m_a: float, r: np.ndarray, R: np.ndarray, g: float
     return -m_a * g * vec3.cross(r, R.T @ E3)
 
 
-def energy(state: QuadrotorState, params: QuadrotorParams) -> float:
+def energy(state: RigidBodyState, params: QuadrotorParams) -> float:
     """Kinetic plus gravitational potential energy [J]."""
     x, v, _, Omega = state
     return (

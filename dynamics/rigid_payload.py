@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import Literal
 
 import numpy as np
 
 from dynamics import so3, vec3
 from dynamics.quadrotor import E3, GRAVITY
+from dynamics.rigid_body import RigidBodyState
 
 
 @dataclass(frozen=True)
@@ -35,20 +36,6 @@ class RigidPayloadParams:
     inertia: np.ndarray  # kg·m², body frame, about the centre of mass
     attachments: np.ndarray  # (n, 3) m, cable attachment points r_i in the body frame
     g: float = GRAVITY  # m/s²
-
-
-class RigidPayloadState(NamedTuple):
-    x: np.ndarray  # m, world
-    v: np.ndarray  # m/s, world
-    R: np.ndarray  # body → world
-    Omega: np.ndarray  # rad/s, body
-
-    def pack(self) -> np.ndarray:
-        return np.concatenate([self.x, self.v, self.R.reshape(9), self.Omega])
-
-    @classmethod
-    def unpack(cls, y: np.ndarray) -> RigidPayloadState:
-        return cls(y[0:3], y[3:6], y[6:15].reshape(3, 3), y[15:18])
 
 
 def grasp_map(attachments: np.ndarray) -> np.ndarray:
@@ -76,7 +63,7 @@ def net_wrench(attachments: np.ndarray, mu: np.ndarray) -> np.ndarray:
     return np.concatenate([forces.sum(axis=0), torque])
 
 
-def derivative(state: RigidPayloadState, mu: np.ndarray, p: RigidPayloadParams) -> np.ndarray:
+def derivative(state: RigidBodyState, mu: np.ndarray, p: RigidPayloadParams) -> np.ndarray:
     """ẏ under the cable contact forces μ̄ (body frame) and gravity: m v̇ = R_L Σμ_i − m g e₃,
     J Ω̇ = Σ r_i × μ_i − Ω × J Ω."""
     _x, v, R, Omega = state

@@ -71,9 +71,9 @@ class WorldBus:
             query.reply(query.key_expr, json.dumps({"ok": False, "message": f"bad request: {exc}"}).encode())
             return
         answer: queue.SimpleQueue = queue.SimpleQueue()
-        self.fault_requests.put((kind, spec, answer))
+        self.fault_requests.put((kind, spec, answer, None))
         try:
-            ok, message = answer.get(timeout=5.0)
+            ok, message, _tick = answer.get(timeout=5.0)
         except queue.Empty:
             ok, message = False, "the world did not take the request (not stepping?)"
         query.reply(query.key_expr, json.dumps({"ok": ok, "message": message}).encode())

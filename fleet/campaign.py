@@ -2,10 +2,11 @@
 
 N randomised trials of a single-payload mission for each payload controller (default: GeoPD and F_ff): trial k
 moves the payload by a uniform offset of up to ``spread`` metres in x and y, turns it by a uniform yaw, and gives the
-world the seed ``seed + k`` (sensor and mocap noise). Each trial is a full ``fleet run`` in lockstep, so the same
-campaign seed gives the same outcomes; trials run in parallel, one per CPU, each trial's processes confined to its
-CPU. The report gives, per controller, the success rate, the grasp attempts per success and the trials' verdicts;
-``campaign.json`` in the campaign's directory holds all of it.
+world the seed ``seed + k`` (sensor and mocap noise). Each trial is a ``fleet run --in-process`` (with
+``processes``, a ``fleet run`` of real processes: the same run, byte for byte, but with cross-process wake-ups on a
+CPU it shares with no one), so the same campaign seed gives the same outcomes; trials run in parallel, one per CPU,
+each confined to its CPU. The report gives, per controller, the success rate, the grasp attempts per success and the
+trials' verdicts; ``campaign.json`` in the campaign's directory holds all of it.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def trial_mission(mission_path: Path, fleet_data: dict, k: int, seed: int, sprea
 
 def run_campaign(
     mission_path: Path, runs_root: Path, trials: int, controllers: list[str], seed: int = 0, spread: float = 0.3,
-    jobs: int | None = None, as_json: bool = False,
+    jobs: int | None = None, as_json: bool = False, processes: bool = False,
 ) -> int:  # fmt: skip
     try:
         mission, cfg = validate(mission_path)
@@ -75,7 +76,7 @@ def run_campaign(
     # One block of ports per parallel slot, chosen here: trials starting at the same moment would otherwise race
     # for the same free block.
     offsets: list[int] = []
-    for _ in range(jobs):
+    for _ in range(jobs if processes else 0):
         offsets.append(launcher.choose_offset(cfg, None, runs.offsets_in_use(runs_root) | set(offsets)))
     started = time.monotonic()
 
@@ -94,7 +95,8 @@ def run_campaign(
         controller, k, path = item
         cpu = cpus[slot % len(cpus)]
         cmd = [launcher._bin("fleet"), "--runs-root", str(root / "runs"), "run", str(path), "--json",
-               "--controller", controller, "--port-offset", str(offsets[slot])]  # fmt: skip
+               "--controller", controller]  # fmt: skip
+        cmd += ["--port-offset", str(offsets[slot])] if processes else ["--in-process"]
         res = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
         summary = {}
         for line in res.stdout.splitlines():

@@ -6,8 +6,8 @@
     fleet logs [RUN] [PROCESS] [-n LINES] [--follow]
     fleet ps [--json]
     fleet check FLEET.yaml
-    fleet run MISSION.yaml [--seed N] [--clock lockstep|realtime] [--controller C] [--json]
-    fleet campaign MISSION.yaml --trials N [--controllers geopd,feedforward] [--seed S] [--jobs J]
+    fleet run MISSION.yaml [--seed N] [--clock lockstep|realtime] [--controller C] [--in-process] [--json]
+    fleet campaign MISSION.yaml --trials N [--controllers geopd,feedforward] [--seed S] [--jobs J] [--processes]
     fleet world FLEET.yaml|--resolved FILE     the world process alone (the launcher starts it)
     fleet supervise RUN_DIR                    the supervisor of a detached run (started by `fleet up --detach`)
 
@@ -385,7 +385,7 @@ def cmd_run(args) -> int:
     from fleet.mission_run import run_mission
 
     code, _run_dir = run_mission(Path(args.mission), Path(args.runs_root), args.seed, args.clock, args.json,
-                                 args.controller, port_offset=args.port_offset)  # fmt: skip
+                                 args.controller, port_offset=args.port_offset, in_process=args.in_process)  # fmt: skip
     return code
 
 
@@ -394,7 +394,7 @@ def cmd_campaign(args) -> int:
 
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     return run_campaign(Path(args.mission), Path(args.runs_root), args.trials, controllers, args.seed, args.spread,
-                        args.jobs, args.json)  # fmt: skip
+                        args.jobs, args.json, args.processes)  # fmt: skip
 
 
 def cmd_world(args) -> int:
@@ -433,6 +433,7 @@ def cmd_world(args) -> int:
             link=link,
             truth_log=Path(args.truth_log) if args.truth_log else None,
             stats_file=Path(args.stats_file) if args.stats_file else None,
+            stop_with_gs=args.stop_with_gs,
         )
     except OSError as exc:
         if bus:
@@ -498,6 +499,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--port-offset", type=int, help="added to every port (default: the first free block)")
     r.add_argument("--controller", choices=("feedforward", "geopd", "vmpc"), help="override the payload controller")
     r.add_argument("--json", action="store_true", help="progress and the summary as JSON lines")
+    r.add_argument(
+        "--in-process",
+        action="store_true",
+        help="world, firmwares and ground station in this one process (lockstep; the same run, faster)",
+    )
     r.set_defaults(func=cmd_run)
 
     cp = sub.add_parser("campaign", help="randomised trials of a grasp mission per payload controller (Fig. 6.12)")
@@ -508,6 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--spread", type=float, default=0.3, help="m, largest payload offset in x and y")
     cp.add_argument("--jobs", type=int, help="trials at once (default: one per CPU)")
     cp.add_argument("--json", action="store_true")
+    cp.add_argument("--processes", action="store_true", help="trials as real processes (default: each in process)")
     cp.set_defaults(func=cmd_campaign)
 
     w = sub.add_parser("world", help="run the world process (normally started by `fleet up` / `fleet run`)")
@@ -523,7 +530,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="lockstep: wall seconds to wait for a ground station to register before the first step",
     )
-    w.add_argument("--truth-log", help="write every truth frame here (u32 length, then the sim/truth payload)")
+    w.add_argument(
+        "--stop-with-gs",
+        action="store_true",
+        help="lockstep: stop one tick after the registered ground station's last acknowledgement when it leaves",
+    )
+    w.add_argument(
+        "--truth-log",
+        help="write every truth frame here (u32 length, then the sim/truth payload); FILE.partial until it stops",
+    )
     w.add_argument("--stats-file", help="write loop statistics (JSON) here every 5 s and at exit")
     w.add_argument("--no-zenoh", action="store_true", help="run without publishing on zenoh")
     w.add_argument("--log-level", default="INFO")

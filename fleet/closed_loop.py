@@ -37,7 +37,7 @@ def simulated_lab(tmp_path: Path, fleet, name: str, world_args=(), options=None,
             lab_file = tmp_path / name / "believed.json"
             fleet_file.write_resolved(believed(cfg), lab_file)
         lab = gs_lab.load(lab_file)
-        gs = GroundStation(lab, options or GroundStationOptions(), log=lambda _m: None)
+        gs = GroundStation.open(lab, options or GroundStationOptions(), log=lambda _m: None)
         yield gs, run
     finally:
         if gs is not None:

@@ -79,22 +79,13 @@ def take_reply(buf, n, i, scratch, commands, magnet, armed, last_reply_us):
 
 
 class HilLinks:
-    """Every vehicle's HIL socket and link state; vehicle i is row i of every array."""
+    """Every vehicle's HIL port and link state; vehicle i is row i of every array. The ports are bound UDP sockets
+    (:meth:`open`) or, in the in-process lab, memory ports (interfaces.datagram) with their poller."""
 
-    def __init__(self, names: list[str], sysids: list[int], addresses: list[tuple[str, int]]):
+    def __init__(self, names: list[str], sysids: list[int], socks: list, poller):
         self.names = list(names)
         n = self.n = len(names)
-        self.socks: list[socket.socket] = []
-        try:
-            for address in addresses:
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                self.socks.append(sock)
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-                sock.bind(address)
-                sock.setblocking(False)
-        except OSError:
-            self.close()
-            raise
+        self.socks = list(socks)
         self.sysids = np.array(sysids, dtype=np.int64)
         self.parsers = [mavlink.MAVLink(None, srcSystem=s, srcComponent=COMPONENT_WORLD) for s in sysids]
         for p in self.parsers:
@@ -117,11 +108,28 @@ class HilLinks:
         self._inbuf = [bytearray(MAX_DATAGRAM) for _ in range(n)]
         self._inview = [np.frombuffer(b, np.uint8) for b in self._inbuf]
         self._scratch = np.zeros(256, np.uint8)
-        self.poller = select.poll()
+        self.poller = poller
         self._index_of_fd = {}
         for i, sock in enumerate(self.socks):
             self.poller.register(sock, select.POLLIN)
             self._index_of_fd[sock.fileno()] = i
+
+    @classmethod
+    def open(cls, names: list[str], sysids: list[int], addresses: list[tuple[str, int]]) -> HilLinks:
+        """Bind UDP ``addresses[i]`` for vehicle i (OSError, with nothing left open, if one cannot be bound)."""
+        socks: list[socket.socket] = []
+        try:
+            for address in addresses:
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(sock)
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+                sock.bind(address)
+                sock.setblocking(False)
+        except OSError:
+            for sock in socks:
+                sock.close()
+            raise
+        return cls(names, sysids, socks, select.poll())
 
     # --- out -------------------------------------------------------------------------------------------------------
     def send_sensors(self, time_us: int, gyro: np.ndarray, acc: np.ndarray, sync: bool) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 The ground station that takes part in lockstep announces itself with JOIN datagrams (and holds the zenoh liveliness
 token ``gs/alive``, which :class:`fleet.bus.WorldBus` watches); the world sends it each tick's TICK datagram and
-waits here for its ACKs. Anything else arriving on the socket is counted and dropped.
+waits here for its ACKs. FAULT requests are handed to ``on_fault`` (the world's fault engine) as they are drained,
+between ticks, and answered at once. Anything else arriving on the socket is counted and dropped.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from interfaces import lockstep
 
 
 class WorldLockstepLink:
-    def __init__(self, endpoint: str):
+    def __init__(self, endpoint: str, on_fault: Callable[[str, dict, int], tuple[bool, str, int]] | None = None):
         self.address = lockstep.address(endpoint)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -32,6 +33,7 @@ class WorldLockstepLink:
         self.latest_ack = -1
         self.joins = 0
         self.malformed = 0
+        self.on_fault = on_fault  # (kind, fields, requester's tick) -> (accepted, message, start tick); the world's
 
     def send(self, datagram: bytes) -> None:
         if self.peer is not None:
@@ -44,7 +46,7 @@ class WorldLockstepLink:
         """Take every JOIN and ACK waiting."""
         while True:
             try:
-                data, addr = self.sock.recvfrom(64)
+                data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
@@ -53,6 +55,9 @@ class WorldLockstepLink:
                 self.peer = addr
                 self.joins += 1
                 continue
+            if data[:4] == lockstep.FAULT_MAGIC:
+                self._fault(data, addr)
+                continue
             try:
                 tick = lockstep.decode_ack(data)
             except lockstep.LockstepError:
@@ -60,6 +65,23 @@ class WorldLockstepLink:
                 continue
             self.peer = addr
             self.latest_ack = max(self.latest_ack, tick)
+
+    def _fault(self, data: bytes, addr: tuple[str, int]) -> None:
+        try:
+            request_id, kind, fields, tick = lockstep.decode_fault(data)
+        except lockstep.LockstepError as exc:
+            self.malformed += 1
+            request_id = int.from_bytes(data[4:8], "little") if len(data) >= 8 else 0
+            ok, message, start = False, f"bad request: {exc}", 0
+        else:
+            if self.on_fault is None:
+                ok, message, start = False, "this world takes no faults", tick
+            else:
+                ok, message, start = self.on_fault(kind, fields, tick)
+        try:
+            self.sock.sendto(lockstep.encode_answer(request_id, ok, message, start), addr)
+        except OSError:
+            pass
 
     def wait_ack(self, tick: int, timeout: float, present: Callable[[], bool], resend: Callable[[], None]) -> bool:
         """Until the ground station has acknowledged ``tick`` (True), it left (``present`` false) or ``timeout``

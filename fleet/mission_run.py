@@ -43,9 +43,10 @@ def validate(mission_path: Path):
 
 def run_mission(
     mission_path: Path, runs_root: Path, seed: int | None = None, clock: str | None = None, as_json: bool = False,
-    controller: str | None = None, quiet: bool = False, port_offset: int | None = None,
+    controller: str | None = None, quiet: bool = False, port_offset: int | None = None, in_process: bool = False,
 ) -> tuple[int, Path | None]:  # fmt: skip
-    """Fly a mission in a fresh simulated fleet; (exit code, run directory)."""
+    """Fly a mission in a fresh simulated fleet, as processes or in this process (``in_process``, lockstep only);
+    (exit code, run directory)."""
 
     def emit(obj: dict) -> None:
         if quiet:
@@ -65,6 +66,12 @@ def run_mission(
     if seed is not None:
         cfg = cfg.model_copy(update={"seed": seed})
     clock = clock or mission.head.clock or "lockstep"
+    if in_process:
+        if clock != "lockstep":
+            print(f"fleet run: --in-process runs in lockstep only (the mission or --clock asks for {clock}); "
+                  "nothing started", file=sys.stderr)  # fmt: skip
+            return EXIT_INVALID, None
+        return _run_in_process(mission_path, cfg, runs_root, as_json, controller, quiet, emit)
     try:
         offset = launcher.choose_offset(cfg, port_offset, runs.offsets_in_use(runs_root))
     except launcher.PortClashError as exc:
@@ -73,7 +80,9 @@ def run_mission(
     run_dir = launcher.new_run_dir(runs_root, mission.name)
     cfg = launcher.resolve(cfg, offset, run_dir.name, clock)
     truth = run_dir / "truth.bin"
-    run = launcher.FleetRun.prepare(cfg, run_dir, ["--wait-for-gs", "120", "--truth-log", str(truth)], offset)
+    run = launcher.FleetRun.prepare(
+        cfg, run_dir, ["--wait-for-gs", "120", "--stop-with-gs", "--truth-log", str(truth)], offset
+    )
     supervisor = launcher.Supervisor(run, emit)
     emit({"event": "starting", "text": f"fleet run {mission.name}: {len(cfg.vehicles)} vehicle(s), {clock}, "
           f"seed {cfg.seed}, run {run_dir}"})  # fmt: skip
@@ -100,6 +109,59 @@ def run_mission(
         supervisor.stop()
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, controller: str | None, quiet: bool,
+                    emit) -> tuple[int, Path]:  # fmt: skip
+    """The same run directory as a process run, from one process (fleet.in_process): the resolved fleet, the
+    mission flown by `groundstation run`'s code on the in-process lab's edges, the truth log, the record."""
+    import contextlib
+    import logging
+
+    from fleet.in_process import InProcessLab, quiet_logs
+    from groundstation import cli as gs_cli
+    from groundstation.missions import schema
+    from interfaces import lab as gs_lab
+
+    mission = schema.load(mission_path)
+    run_dir = launcher.new_run_dir(runs_root, mission.name)
+    cfg = launcher.resolve(cfg, 0, run_dir.name, "lockstep")
+    launcher.write_resolved(cfg, run_dir / "fleet.json")
+    emit({"event": "starting", "text": f"fleet run {mission.name}: {len(cfg.vehicles)} vehicle(s), lockstep in "
+          f"process, seed {cfg.seed}, run {run_dir}"})  # fmt: skip
+    # As `groundstation run --fleet fleet.json` reads it in a process run: the lab from the resolved fleet.
+    mission = schema.rebind(mission, gs_lab.load(run_dir / "fleet.json"))
+    if controller is not None:
+        mission = schema.with_payload_controller(mission, controller)
+    handler = quiet_logs(run_dir / "lab.log")
+    truth = run_dir / "truth.bin"
+    try:
+        lab = InProcessLab(cfg, run_dir, truth)
+        with (run_dir / "groundstation.log").open("w") as log, contextlib.redirect_stdout(_Tee(log, quiet)):
+            return gs_cli.fly(mission, run_dir, as_json, truth, lambda lab_, o: lab.edges(lab_, o.link),
+                              lab.finish), run_dir  # fmt: skip
+    finally:
+        for name in ("fleet.world", "vehicle_fw"):
+            logging.getLogger(name).removeHandler(handler)
+        handler.close()
+
+
+class _Tee:
+    """What the ground station prints: into its log, and onto the terminal unless quiet."""
+
+    def __init__(self, log, quiet: bool):
+        self._log, self._out = log, None if quiet else sys.stdout
+
+    def write(self, text: str) -> int:
+        self._log.write(text)
+        if self._out is not None:
+            self._out.write(text)
+        return len(text)
+
+    def flush(self) -> None:
+        self._log.flush()
+        if self._out is not None:
+            self._out.flush()
 
 
 class _GroundStation:
@@ -140,6 +202,8 @@ def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, 
             return EXIT_FAILED
         for child in run.children:
             if child.name not in reported and child.proc is not None and child.proc.poll() is not None:
+                if child.name == "world" and child.proc.returncode == 0:
+                    continue  # it stops with the ground station (--stop-with-gs), which is still writing its record
                 reported.add(child.name)
                 emit({"event": "process_died", "process": child.name, "exit_code": child.proc.returncode,
                       "text": f"fleet run: {child.name} exited with code {child.proc.returncode}",

@@ -30,6 +30,7 @@ import json
 import logging
 import math
 import os
+import queue
 import signal
 import struct
 import time
@@ -47,7 +48,7 @@ from fleet.mocap import MocapEmulator
 from fleet.physics import FIRMWARE_STEP, Event, LabPhysics
 from interfaces import lockstep, scheduling, wire
 from interfaces import zenoh_session as zs
-from interfaces.timing import STEPS_PER_TICK
+from interfaces.timing import STEPS_PER_TICK, TICK_US
 
 log = logging.getLogger("fleet.world")
 
@@ -65,6 +66,11 @@ GS_WAIT, SENSORS, PHYSICS, REPLIES, TRUTH, PUBLISH, TICK = (
 )  # fmt: skip
 ACK_TO_CLOCK = "ack_to_clock"
 PHASES = (GS_WAIT, SENSORS, PHYSICS, REPLIES, TRUTH, PUBLISH, TICK, ACK_TO_CLOCK)
+
+
+def partial(path: Path) -> Path:
+    """Where a file is written before it is complete (then renamed to ``path``)."""
+    return path.with_name(path.name + ".partial")
 
 
 class PhaseTimes:
@@ -102,6 +108,9 @@ class World:
         truth_log: Path | None = None,
         stats_file: Path | None = None,
         substeps: int = 1,
+        hil: HilLinks | None = None,
+        fault_requests: queue.SimpleQueue | None = None,
+        stop_with_gs: bool = False,
     ):
         self.cfg = cfg
         self.realtime = cfg.clock == "realtime" if realtime is None else realtime
@@ -113,17 +122,28 @@ class World:
         self.faults = FaultEngine(self.physics, self.mocap, list(cfg.world.faults), self.rng)
         self.bus = bus
         self.link = link  # the lockstep link to a ground station (lockstep with zenoh only)
-        self.hil = HilLinks(
+        if link is not None:
+            link.on_fault = self.request_fault
+        self.hil = hil or HilLinks.open(
             [v.name for v in cfg.vehicles],
             [cfg.ports(i)["sysid"] for i in range(len(cfg.vehicles))],
             [(v.mavlink.host, cfg.ports(i)["hil_port"]) for i, v in enumerate(cfg.vehicles)],
         )
+        # Runtime fault requests (kind, fields, answer queue, the requester's tick or None), taken at the start of
+        # each tick: from zenoh's sim/fault queryable, or handed in by the in-process lab.
+        self.fault_requests = fault_requests if fault_requests is not None else (bus.fault_requests if bus else None)
         self._vehicle_index = {v.name: i for i, v in enumerate(cfg.vehicles)}
         self.truth_names = cfg.body_names()
         self.truth_bodies = np.array([self.physics.model.body(n).id for n in self.truth_names])
         self._truth = wire.TruthEncoder(self.truth_names, [v.name for v in cfg.vehicles])
         self._payload_names = [p.name for p in cfg.world.payloads]
-        self.truth_file = open(truth_log, "wb") if truth_log else None  # noqa: SIM115 (closed in close())
+        # The truth log is written aside and renamed when the world closes: a complete log, or none but the partial.
+        self.truth_log = truth_log
+        self.truth_file = open(partial(truth_log), "wb") if truth_log else None  # noqa: SIM115 (closed in close())
+        # stop_with_gs: once the registered ground station leaves, step through the tick after the last one it
+        # acknowledged and stop (`fleet run`: the truth log then ends at the same tick in every run of a seed).
+        self.stop_with_gs = stop_with_gs
+        self.final_tick: int | None = None
         self.stats_file = stats_file
         self.tick = 0
         self.events: list[Event] = []
@@ -149,11 +169,13 @@ class World:
         """Wait until every firmware has announced itself; those that do not are declared dead."""
         deadline = time.monotonic() + timeout
         hil = self.hil
-        while not self._stop and time.monotonic() < deadline:
-            for i in hil.ready(0.1):
+        while True:  # at least one look, so a timeout of 0 takes the HEARTBEATs already waiting
+            for i in hil.ready(min(0.1, max(0.0, deadline - time.monotonic()))):
                 hil.receive(i, time.monotonic())
             if hil.connected.all():
                 return
+            if self._stop or time.monotonic() >= deadline:
+                break
         for i in np.flatnonzero(~hil.connected):
             self._declare_dead(int(i), f"never connected (no HEARTBEAT within {timeout:.0f} s)")
 
@@ -191,6 +213,7 @@ class World:
         if self.truth_file:
             self.truth_file.close()
             self.truth_file = None
+            os.replace(partial(self.truth_log), self.truth_log)
         self.hil.close()
         if self.link:
             self.link.close()
@@ -207,6 +230,9 @@ class World:
             self._sync_ground_station(k)
             self._acked_at = time.perf_counter()
             self.timing.add(GS_WAIT, self._acked_at - start)
+            if self.final_tick is not None and k > self.final_tick:
+                self._stop = True
+                return
         tick_start = time.perf_counter()
         self._take_fault_requests()
         for j in range(STEPS_PER_TICK):
@@ -233,6 +259,8 @@ class World:
                 self._collect_replies(waiting)
         self.tick += 1
         self.timing.add(TICK, time.perf_counter() - tick_start)
+        if self.final_tick is not None and k >= self.final_tick:
+            self._stop = True
         if time.monotonic() >= self._next_stats:
             self._write_stats()
 
@@ -245,8 +273,7 @@ class World:
                 self._gs_expected_from, self._gs_generation = k, bus.gs_generation
                 self._emit(Event(self.physics.time, "gs_joined", None, {"tick": k}))
         elif self._gs_expected_from is not None:
-            self._gs_expected_from = None
-            self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": "token gone"}))
+            self._gs_left(k, "token gone")
         if self._gs_expected_from is None or k - 1 < self._gs_expected_from:
             return
         link, last = self.link, self._last_tick
@@ -256,19 +283,40 @@ class World:
                 bus.gs_present.clear()
             else:
                 reason = "token gone"
-            self._gs_expected_from = None
-            self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": reason}))
+            self._gs_left(k, reason)
+
+    def _gs_left(self, k: int, reason: str) -> None:
+        self._gs_expected_from = None
+        self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": reason}))
+        if not self.stop_with_gs:
             log.warning("ground station lost (%s); continuing without it", reason)
+            return
+        acked = -1
+        if self.link is not None:
+            self.link.drain()
+            acked = self.link.latest_ack
+        self.final_tick = acked + 1
+        log.info("ground station gone (%s) after acknowledging tick %d; stopping after tick %d", reason, acked,
+                 self.final_tick)  # fmt: skip
 
     def _take_fault_requests(self) -> None:
-        if self.bus is None:
+        if self.fault_requests is None:
             return
         while True:
             try:
-                kind, spec, answer = self.bus.fault_requests.get_nowait()
-            except Exception:
+                kind, spec, answer, gs_tick = self.fault_requests.get_nowait()
+            except queue.Empty:
                 return
-            answer.put(self.faults.request(kind, spec, self.physics.time))
+            answer.put(self.request_fault(kind, spec, gs_tick))
+
+    def request_fault(self, kind: str, fields: dict, gs_tick: int | None = None) -> tuple[bool, str, int]:
+        """Schedule a runtime fault; (accepted, message, the tick it starts at). A lockstep ground station's request
+        sent after its acknowledgement of tick j (``gs_tick``) can reach the world while it waits for that
+        acknowledgement or for the next one, so it starts at t_{j+2} either way, and the ground station sees the
+        answer from its tick j+2 (interfaces.lockstep). Anyone else's starts now."""
+        start = self.tick if gs_tick is None else max(self.tick, gs_tick + 2)
+        ok, message = self.faults.request(kind, fields, start * TICK_US * 1e-6)
+        return ok, message, start
 
     def _publish_tick(self, k: int, t_k: float, frames: list[wire.MocapFrame]) -> None:
         """Tick k to the lockstep ground station (the lockstep link) and to everyone else (zenoh)."""
@@ -464,9 +512,9 @@ class World:
         text = json.dumps(self.stats(), indent=1, default=float)
         self._stats_mark = (self.physics.steps, self.hil.late_steps.copy())
         # Written aside and renamed, so a reader (`fleet status`) never sees half a file.
-        partial = self.stats_file.with_name(self.stats_file.name + ".partial")
+        aside = partial(self.stats_file)
         try:
-            partial.write_text(text)
-            os.replace(partial, self.stats_file)
+            aside.write_text(text)
+            os.replace(aside, self.stats_file)
         except OSError:
             pass

@@ -41,8 +41,10 @@ def cmd_run(args) -> int:
     return fly(mission, run_dir, args.json, Path(args.truth_log) if args.truth_log else None)
 
 
-def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None) -> int:
-    """Fly ``mission`` and write the run's record into ``run_dir``; the exit code."""
+def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, edges=None, after_close=None) -> int:
+    """Fly ``mission`` and write the run's record into ``run_dir``; the exit code. ``edges(lab, options)``: the
+    ground station's edges (groundstation.links.edges; default: the lab's real ones); ``after_close()`` runs once the
+    ground station has closed, before the truth log is read (the in-process lab finishes its world there)."""
     from groundstation.control.cbf import CbfParams
     from groundstation.engine import GroundStation, GroundStationOptions
     from groundstation.missions import plots, summary
@@ -62,7 +64,10 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None) ->
                         alpha_max=(a, a, a))  # fmt: skip
     options = GroundStationOptions(clock=mission.head.clock, cbf=cbf)
     try:
-        gs = GroundStation(mission.lab, options, log=lambda m: say(f"  event: {m}"))
+        if edges is None:
+            gs = GroundStation.open(mission.lab, options, log=lambda m: say(f"  event: {m}"))
+        else:
+            gs = GroundStation(mission.lab, edges(mission.lab, options), options, log=lambda m: say(f"  event: {m}"))
     except Exception as exc:
         say(f"groundstation: cannot start: {exc}")
         return EXIT_INFRA
@@ -78,8 +83,10 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None) ->
         code = EXIT_INFRA
     finally:
         gs.close()
-    if truth_log is not None and truth_log.exists():
-        recorder.add_truth_log(truth_log)
+    if after_close is not None:
+        after_close()
+    if truth_log is not None:
+        _add_truth(recorder, truth_log, say)
     recorder.close()
     result = summary.build(runner)
     result["exit_code"] = code
@@ -91,6 +98,27 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None) ->
     else:
         print("\n" + summary.table(result) + f"\n  run directory: {run_dir}", flush=True)
     return code
+
+
+TRUTH_WAIT = 20.0  # s of wall time for the world to finish its truth log once the ground station has left
+
+
+def _add_truth(recorder, truth_log: Path, say) -> None:
+    """The world's truth log into the recording. The world writes it aside (``FILE.partial``) and renames it when it
+    stops, which a world run with ``--stop-with-gs`` does just after this ground station left; a log still partial
+    after TRUTH_WAIT is added as it is, with a warning."""
+    import time
+
+    aside = truth_log.with_name(truth_log.name + ".partial")
+    deadline = time.monotonic() + TRUTH_WAIT
+    while not truth_log.exists() and aside.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if truth_log.exists():
+        recorder.add_truth_log(truth_log)
+    elif aside.exists():
+        say(f"groundstation: the world's truth log is still being written after {TRUTH_WAIT:g} s; recording what "
+            f"it holds ({aside})")  # fmt: skip
+        recorder.add_truth_log(aside)
 
 
 def cmd_plan(args) -> int:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from groundstation.links.bus import GroundBus
 from interfaces.lockstep_link import ParticipantLink
 from interfaces.timing import TICK_US
 from interfaces.wire import MocapFrame
@@ -77,11 +76,16 @@ class LockstepClock:
     def done(self, tick: Tick) -> None:
         self.link.ack(tick.index)
 
+    def close(self) -> None:
+        self.link.close()
+
 
 class RealtimeClock:
+    """``bus``: where the mocap frames come from (``take_frames()``; the zenoh GroundBus)."""
+
     lockstep = False
 
-    def __init__(self, bus: GroundBus, period_us: int = TICK_US):
+    def __init__(self, bus, period_us: int = TICK_US):
         self.bus = bus
         self.period_ns = period_us * 1000
         self.t0 = time.monotonic_ns()
@@ -108,3 +112,6 @@ class RealtimeClock:
 
     def done(self, tick: Tick) -> None:
         """Nothing to acknowledge: the world does not wait for a realtime ground station."""
+
+    def close(self) -> None:
+        """Nothing to close: the bus it reads is closed with the ground station's edges."""

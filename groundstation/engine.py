@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import enum
 import math
-import select
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -35,21 +34,19 @@ import numpy as np
 from dynamics import so3, vec3
 from dynamics.quadrotor import E3, heading
 from dynamics.trajectories import SinusoidalSpline
-from groundstation.clock import LockstepClock, RealtimeClock, Tick
+from groundstation.clock import Tick
 from groundstation.control.agent import Command
 from groundstation.control.cbf import CbfFilter, CbfParams, commanded_accelerations
 from groundstation.control.centralized import CarrierModel, CentralizedPayloadControl, PayloadPose
 from groundstation.control.hybrid import HybridParams
 from groundstation.control.reference import PointReference
 from groundstation.estimation.cable import CableEstimatorParams
-from groundstation.links.bus import GroundBus
-from groundstation.links.drone_manager import DroneManager, LinkParams, Operation, OperationError
+from groundstation.links.drone_manager import LinkParams, Operation, OperationError
+from groundstation.links.edges import Edges, open_edges
 from groundstation.links.mocap_intake import IntakeParams, MocapIntake
-from groundstation.links.profiles import PROFILES
 from groundstation.vehicle import Task, Vehicle
 from interfaces import wire
 from interfaces.lab import Lab
-from interfaces.lockstep_link import ParticipantLink
 from interfaces.timing import TICK_US
 
 DISTURBANCE_LIMIT = 5.0  # m/s², per axis, on the CBF's disturbance estimate (a crash is not a disturbance)
@@ -142,41 +139,31 @@ class CarryGroup:
 
 
 class GroundStation:
-    def __init__(self, lab: Lab, options: GroundStationOptions | None = None, log: Callable[[str], None] = print):
+    """The engine, given its edges (:mod:`groundstation.links.edges`); :meth:`open` opens the real ones."""
+
+    def __init__(
+        self, lab: Lab, edges: Edges, options: GroundStationOptions | None = None, log: Callable[[str], None] = print
+    ):
         self.lab = lab
         self.options = o = options or GroundStationOptions()
         self.log = log
-        self.lockstep = (o.clock or lab.clock) == "lockstep"
+        self.edges = edges
+        self.clock, self.bus = edges.clock, edges.bus
+        self.lockstep = edges.clock.lockstep
         self.events: list[Event] = []
         names = [v.name for v in lab.vehicles]
+        if list(edges.managers) != names:
+            raise ValueError(f"one drone manager per vehicle, in the lab's order: {names}, not {list(edges.managers)}")
         bodies = names + [f"{n}_gripper" for n in names] + [p.name for p in lab.world.payloads]
         self.intake = MocapIntake(bodies, o.intake, same_clock=self.lockstep)
-        bind = o.bind_host or ("127.0.0.1" if all(v.mavlink.host.startswith("127.") for v in lab.vehicles) else "")
         self.vehicles: dict[str, Vehicle] = {}
-        try:
-            for i, spec in enumerate(lab.vehicles):
-                p = lab.ports(i)
-                mgr = DroneManager(
-                    spec.name, p["sysid"], (p["host"], p["mav_port"]), (bind, p["api_port"]),
-                    PROFILES[spec.mavlink.profile], spec.max_thrust, o.link,
-                )  # fmt: skip
-                self.vehicles[spec.name] = Vehicle(
-                    spec, mgr, self.intake[spec.name], self.intake[f"{spec.name}_gripper"], o.cable, o.hybrid
-                )
-                self.vehicles[spec.name].lockstep = self.lockstep
-            self.bus = GroundBus(lab.zenoh.endpoint, lab.zenoh.prefix, names, self.lockstep)
-            self.clock = (
-                LockstepClock(ParticipantLink(lab.zenoh.endpoint)) if self.lockstep else RealtimeClock(self.bus)
-            )
-        except Exception:
-            for v in self.vehicles.values():
-                v.manager.close()
-            if hasattr(self, "bus"):
-                self.bus.close()
-            raise
-        self._links = select.poll()
-        for v in self.vehicles.values():
-            self._links.register(v.manager.sock, select.POLLIN)
+        for spec in lab.vehicles:
+            v = self.vehicles[spec.name] = Vehicle(
+                spec, edges.managers[spec.name], self.intake[spec.name], self.intake[f"{spec.name}_gripper"], o.cable,
+                o.hybrid,
+            )  # fmt: skip
+            v.lockstep = self.lockstep
+        self._links = edges.poller
         self.cbf = CbfFilter(len(names), o.cbf) if o.cbf is not None else None
         self.groups: list[CarryGroup] = []
         self.tick: Tick | None = None
@@ -452,12 +439,22 @@ class GroundStation:
     def heading(self, name: str) -> np.ndarray:
         return heading(self.vehicles[name].yaw)
 
+    @classmethod
+    def open(
+        cls, lab: Lab, options: GroundStationOptions | None = None, log: Callable[[str], None] = print
+    ) -> GroundStation:
+        """A ground station on the lab's real edges: UDP to each vehicle, zenoh, and the world's lockstep ticks (the
+        options' clock, default the lab's) or a wall-clock timer."""
+        o = options or GroundStationOptions()
+        edges = open_edges(lab, (o.clock or lab.clock) == "lockstep", o.link, o.bind_host)
+        try:
+            return cls(lab, edges, o, log)
+        except Exception:
+            edges.close()
+            raise
+
     def close(self) -> None:
-        for v in self.vehicles.values():
-            v.manager.close()
-        if self.lockstep:
-            self.clock.link.close()
-        self.bus.close()
+        self.edges.close()
 
 
 _ZERO3 = np.zeros(3)

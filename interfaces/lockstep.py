@@ -19,17 +19,29 @@ Datagrams (little-endian):
     ACK    b"SKAK" u64 tick
     TICK   b"SKTK" u16 version = 1, u16 n, u16 clock_len, clock (the sim/clock payload), then n × {u16 len,
            mocap/frame payload}: the frames published on mocap/frame before this clock, oldest first
+    FAULT  b"SKFQ" u32 id, JSON {"kind": str, "fields": {…}, "tick": j}: a runtime fault (as on sim/fault/<kind>)
+           asked for after the ACK of tick j
+    ANSWER b"SKFA" u32 id, JSON {"ok": bool, "message": str, "tick": s}: the world's answer; the fault starts at
+           tick s
+
+A lockstep ground station asks for runtime faults on this link rather than by zenoh query, so that a fault starts
+at the same tick in every run of a seed. A FAULT sent after ACK j reaches the world while it waits for ACK j or for
+ACK j+1 (the ground station sends that one later on the same socket); the world schedules it at s = j+2 either
+way, and the ground station reads the ANSWER (which precedes TICK j+2) from its tick j+2 on. A zenoh query is
+delivered by another thread at no fixed point of the tick.
 """
 
 from __future__ import annotations
 
+import json
 import struct
 
-JOIN_MAGIC, ACK_MAGIC, TICK_MAGIC = b"SKJN", b"SKAK", b"SKTK"
+JOIN_MAGIC, ACK_MAGIC, TICK_MAGIC, FAULT_MAGIC, ANSWER_MAGIC = b"SKJN", b"SKAK", b"SKTK", b"SKFQ", b"SKFA"
 JOIN = JOIN_MAGIC
 _ACK = struct.Struct("<4sQ")
 _TICK_HEAD = struct.Struct("<4sHHH")
 _LEN = struct.Struct("<H")
+_ID = struct.Struct("<4sI")
 REPUBLISH = 0.1  # s between re-sends of an unacknowledged tick (world) or of JOIN (ground station)
 
 
@@ -85,3 +97,42 @@ def decode_tick(buf: bytes) -> tuple[bytes, list[bytes]]:
         return clock, frames
     except struct.error as exc:
         raise LockstepError(f"truncated lockstep TICK: {exc}") from exc
+
+
+def encode_fault(request_id: int, kind: str, fields: dict, tick: int) -> bytes:
+    return _ID.pack(FAULT_MAGIC, request_id) + json.dumps({"kind": kind, "fields": fields, "tick": tick}).encode()
+
+
+def decode_fault(buf: bytes) -> tuple[int, str, dict, int]:
+    """(id, kind, fields, tick) of a FAULT datagram; LockstepError if it is not a well-formed one."""
+    request_id, body = _json_body(buf, FAULT_MAGIC, "FAULT")
+    kind, fields, tick = body.get("kind"), body.get("fields", {}), body.get("tick")
+    if not isinstance(kind, str) or not isinstance(fields, dict) or not isinstance(tick, int):
+        raise LockstepError(f'lockstep FAULT {request_id}: expected {{"kind": str, "fields": {{...}}, "tick": int}}')
+    return request_id, kind, fields, tick
+
+
+def encode_answer(request_id: int, ok: bool, message: str, tick: int) -> bytes:
+    return _ID.pack(ANSWER_MAGIC, request_id) + json.dumps({"ok": ok, "message": message, "tick": tick}).encode()
+
+
+def decode_answer(buf: bytes) -> tuple[int, bool, str, int]:
+    """(id, ok, message, start tick) of an ANSWER datagram; LockstepError if it is not a well-formed one."""
+    request_id, body = _json_body(buf, ANSWER_MAGIC, "ANSWER")
+    tick = body.get("tick")
+    if not isinstance(tick, int):
+        raise LockstepError(f"lockstep ANSWER {request_id}: no start tick")
+    return request_id, bool(body.get("ok")), str(body.get("message", "")), tick
+
+
+def _json_body(buf: bytes, magic: bytes, what: str) -> tuple[int, dict]:
+    if len(buf) < _ID.size or buf[:4] != magic:
+        raise LockstepError(f"not a lockstep {what}")
+    request_id = _ID.unpack_from(buf, 0)[1]
+    try:
+        body = json.loads(bytes(buf[_ID.size :]).decode())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise LockstepError(f"lockstep {what} {request_id}: not JSON: {exc}") from exc
+    if not isinstance(body, dict):
+        raise LockstepError(f"lockstep {what} {request_id}: expected a JSON object")
+    return request_id, body

@@ -3,7 +3,8 @@ ground station uses it, and so does the fleet's scripted driver that stands in f
 
 One UDP socket, sending to the world's lockstep address (the host and port number of the lab's zenoh endpoint).
 Until the first tick arrives it sends JOIN every REPUBLISH seconds; afterwards the world sends each tick to where the
-ACKs come from. A datagram that is not a tick is counted and dropped.
+ACKs come from. Runtime faults are asked for on the same link (:meth:`ParticipantLink.request_fault`, answered in
+:attr:`ParticipantLink.answers`; interfaces.lockstep says why). Any other datagram is counted and dropped.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ class ParticipantLink:
         self.malformed = 0
         self._joined = False
         self._next_join = 0.0
+        self._last_request = 0
+        self.answers: dict[int, tuple[bool, str, int]] = {}  # FAULT id → the world's (accepted, message, start tick)
+        self.tick = -1  # the newest tick received
 
     def receive(self, timeout: float) -> tuple[wire.Clock, list[wire.MocapFrame]] | None:
         """The next tick (its clock and the mocap frames due by it) within ``timeout`` [s] of wall time, or None.
@@ -43,6 +47,9 @@ class ParticipantLink:
                 continue
             except OSError:
                 return None
+            if data[:4] == lockstep.ANSWER_MAGIC:
+                self._answer(data)
+                continue
             try:
                 clock, frames = lockstep.decode_tick(data)
                 message = wire.decode_clock(clock), [wire.decode_mocap(f) for f in frames]
@@ -50,7 +57,29 @@ class ParticipantLink:
                 self.malformed += 1
                 continue
             self._joined = True
+            self.tick = max(self.tick, message[0].tick)
             return message
+
+    def _answer(self, data: bytes) -> None:
+        try:
+            request_id, ok, message, tick = lockstep.decode_answer(data)
+        except lockstep.LockstepError:
+            self.malformed += 1
+            return
+        self.answers[request_id] = (ok, message, tick)
+
+    def request_fault(self, kind: str, fields: dict) -> int:
+        """Send a FAULT, stamped with the newest tick received (already acknowledged); its id."""
+        self._last_request += 1
+        self._send(lockstep.encode_fault(self._last_request, kind, fields, self.tick))
+        return self._last_request
+
+    def answer(self, request_id: int) -> tuple[bool, str] | None:
+        """FAULT ``request_id``'s answer once this participant has reached the fault's start tick, else None."""
+        got = self.answers.get(request_id)
+        if got is None or self.tick < got[2]:
+            return None
+        return got[0], got[1]
 
     def ack(self, tick: int) -> None:
         self._send(lockstep.encode_ack(tick))

@@ -7,7 +7,8 @@ Keys under the lab's prefix (``zenoh.prefix`` of the fleet file, e.g. ``skyhook/
     gs/alive             liveliness token, declared only in lockstep: "wait for my acks" (the ticks and acks
                          themselves go over the lockstep link, interfaces.lockstep_link)
     gs/state/<vehicle>   published (drop on congestion: a slow listener must never stall the loop)
-    sim/fault/<kind>     queried, without blocking (a simulated world only): :meth:`GroundBus.request_fault`
+    sim/fault/<kind>     queried, without blocking (a simulated world only): :meth:`GroundBus.request_fault`; in
+                         lockstep the request goes over the lockstep link instead, which fixes the tick it starts at
 
 Malformed samples are counted and dropped (:attr:`GroundBus.malformed`), never raised into zenoh's thread.
 """
@@ -24,7 +25,9 @@ from interfaces.zenoh_session import GS_ALIVE, GS_STATE, MOCAP_FRAME, SIM_FAULT,
 
 
 class GroundBus:
-    def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool):
+    def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool, fault_link=None):
+        """``fault_link``: the lockstep link (interfaces.lockstep_link.ParticipantLink) that fault requests take."""
+        self.fault_link = fault_link
         self.prefix = prefix.rstrip("/")
         self.session = zenoh.open(session_config(connect=[endpoint]))
         self._lock = threading.Lock()
@@ -62,9 +65,11 @@ class GroundBus:
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self._state[vehicle].put(payload)
 
-    def request_fault(self, kind: str, fields: dict) -> FaultRequest:
+    def request_fault(self, kind: str, fields: dict) -> FaultRequest | LinkFaultRequest:
         """Ask the simulated world for a fault. The world answers only while it steps, and in lockstep it steps
         only after our acknowledgement, so the reply is polled on later ticks instead of waited for."""
+        if self.fault_link is not None:
+            return LinkFaultRequest(self.fault_link, self.fault_link.request_fault(kind, fields))
         replies = self.session.get(key(self.prefix, SIM_FAULT, kind), payload=json.dumps(fields), timeout=5.0)
         return FaultRequest(kind, replies)
 
@@ -102,3 +107,13 @@ class FaultRequest:
         except Exception as exc:
             self.answer = (False, f"bad reply to the {self.kind} fault: {exc}")
         return self.answer
+
+
+class LinkFaultRequest:
+    """A fault asked for on the lockstep link: :meth:`poll` gives None until its ANSWER arrived (ok, message)."""
+
+    def __init__(self, link, request_id: int):
+        self._link, self._id = link, request_id
+
+    def poll(self) -> tuple[bool, str] | None:
+        return self._link.answer(self._id)

@@ -304,7 +304,10 @@ class DroneManager:
         profile: Profile,
         max_thrust: float,
         params: LinkParams = LinkParams(),
+        sock=None,
     ):
+        """``sock``: an already bound datagram port (interfaces.datagram; the in-process lab's memory port);
+        default: a UDP socket bound to ``bind``."""
         self.name = name
         self.target_system = target_system
         self.address = address
@@ -313,14 +316,7 @@ class DroneManager:
         self.params = params
         self.mav = mavlink.MAVLink(None, srcSystem=params.sysid, srcComponent=params.compid)
         self.mav.robust_parsing = True
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        try:
-            self.sock.bind(bind)
-        except OSError as exc:
-            self.sock.close()
-            raise OSError(exc.errno, f"{name}: cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
-        self.sock.setblocking(False)
+        self.sock = sock if sock is not None else _bind_udp(name, bind)
         self.telemetry = Telemetry()
         self.acks: dict[int, int] = {}  # command → result of the newest COMMAND_ACK
         self.params_seen: dict[str, tuple[float, int]] = {}  # name → (value, MAV_PARAM_TYPE)
@@ -634,3 +630,15 @@ def _warm_up(out: np.ndarray, scratch: np.ndarray) -> None:
     mk.attitude_target_frame(out, scratch, 0, 0, 0, 0, 0, np.eye(3), _ZERO3, False, 0.0)
     mk.thrust_vector_frame(out, scratch, 0, 0, 0, 0, 0, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), _ZERO3,
                            False, 1.0, 10.0)  # fmt: skip
+
+
+def _bind_udp(name: str, bind: tuple[str, int]) -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    try:
+        sock.bind(bind)
+    except OSError as exc:
+        sock.close()
+        raise OSError(exc.errno, f"{name}: cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
+    sock.setblocking(False)
+    return sock

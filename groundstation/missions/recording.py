@@ -231,6 +231,24 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+def _numpy_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def _encode(message: dict) -> bytes:
+    """Compact JSON of ``message``. The C encoder takes numpy values through its default hook (the recorder writes
+    ~10 messages per tick: this is ~5× faster than converting first); a message holding a non-finite float is
+    converted by :func:`jsonable` (NaN → null) instead. allow_nan=False: nothing can write invalid JSON."""
+    try:
+        return json.dumps(message, separators=(",", ":"), allow_nan=False, default=_numpy_default).encode()
+    except ValueError:
+        return json.dumps(jsonable(message), separators=(",", ":"), allow_nan=False).encode()
+
+
 class Recorder:
     """MCAP file with JSON-encoded messages and a JSON Schema per channel (readable with the `mcap` package and
     Foxglove). Every topic of :data:`TOPICS` has its channel from the start, even if nothing is written on it."""
@@ -256,8 +274,7 @@ class Recorder:
             raise ValueError(f"unknown topic {topic!r}; one of {', '.join(TOPICS)}")
         if t_us < 0:
             raise ValueError(f"negative time {t_us} µs")  # MCAP times are unsigned
-        # allow_nan=False: anything jsonable() missed fails here rather than writing invalid JSON.
-        data = json.dumps(jsonable(message), separators=(",", ":"), allow_nan=False).encode()
+        data = _encode(message)
         t_ns = int(t_us) * 1000
         self._writer.add_message(self._channels[topic], t_ns, data, t_ns, sequence=self._sequence[topic])
         self._sequence[topic] += 1

@@ -9,6 +9,7 @@ import pytest
 from dynamics import flatness, quadrotor, so3, trajectories
 from dynamics import suspended_payload as sp
 from dynamics.integrators import rk4_step
+from dynamics.rigid_body import RigidBodyState
 
 PAYLOAD = sp.SuspendedPayloadParams(m_Q=0.75, m_L=0.15, l=1.0, J=np.diag([6.968e-3, 6.211e-3, 10.34e-3]))
 H = 1e-3
@@ -56,11 +57,11 @@ def test_quadrotor_flat_inputs_reproduce_the_circle_of_3_43():
     ts = np.arange(0.0, DURATION + H, H / 2)
     ref = flatness.quadrotor(circle.derivatives(ts, flatness.QUADROTOR_ORDER), _yaw(ts, 0.5), params)
     att = ref.attitude
-    y = quadrotor.QuadrotorState(ref.x[0], ref.v[0], att.R[0], att.Omega[0]).pack()
+    y = RigidBodyState(ref.x[0], ref.v[0], att.R[0], att.Omega[0]).pack()
 
     def rhs(t, z):
         i = round(t / (H / 2))
-        return quadrotor.derivative(quadrotor.QuadrotorState.unpack(z), att.f[i], ref.M[i], params)
+        return quadrotor.derivative(RigidBodyState.unpack(z), att.f[i], ref.M[i], params)
 
     worst = 0.0
     for k in range(round(DURATION / H)):

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from dynamics import quadrotor, rigid_payload, so3, spherical_pendulum
 from dynamics import suspended_payload as sp
 from dynamics.integrators import integrate
+from dynamics.rigid_body import RigidBodyState
 from tests.dynamics.strategies import rotations, tangent_states, vectors
 
 P = sp.SuspendedPayloadParams(m_Q=0.75, m_L=0.15, l=1.0)
@@ -180,18 +181,18 @@ def test_hybrid_drop_snaps_taut_and_conserves_momentum_across_the_snap():
 
 def test_quadrotor_without_input_conserves_energy():
     params = quadrotor.QuadrotorParams(mass=1.129)
-    y0 = quadrotor.QuadrotorState(
+    y0 = RigidBodyState(
         np.zeros(3), np.array([1.0, 0.0, 2.0]), so3.exp(np.array([0.3, 0.2, 0.1])), np.array([2.0, -1.0, 3.0])
     ).pack()
     traj = integrate(
-        lambda _t, y: quadrotor.derivative(quadrotor.QuadrotorState.unpack(y), 0.0, np.zeros(3), params),
+        lambda _t, y: quadrotor.derivative(RigidBodyState.unpack(y), 0.0, np.zeros(3), params),
         0.0,
         y0,
         1e-3,
         10_000,
         quadrotor.project,
     )
-    e = [quadrotor.energy(quadrotor.QuadrotorState.unpack(y), params) for y in traj[::500]]
+    e = [quadrotor.energy(RigidBodyState.unpack(y), params) for y in traj[::500]]
     assert np.max(np.abs(np.array(e) - e[0])) / abs(e[0]) < 1e-6
 
 
@@ -228,9 +229,7 @@ def test_plank_hanging_from_two_vertical_cables_is_in_equilibrium():
     )
     up = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])  # each cable points from its quadrotor down to the plank
     mu = rigid_payload.contact_forces(np.eye(3), np.full(2, 0.5 * params.mass * params.g), up)
-    y_dot = rigid_payload.derivative(
-        rigid_payload.RigidPayloadState(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3)), mu, params
-    )
+    y_dot = rigid_payload.derivative(RigidBodyState(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3)), mu, params)
     np.testing.assert_allclose(y_dot, 0.0, atol=1e-12)
 
 

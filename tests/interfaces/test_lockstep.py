@@ -32,3 +32,32 @@ def test_the_link_listens_where_the_zenoh_endpoint_is():
     assert lockstep.address("tcp/[::1]:7447") == ("::1", 7447)
     with pytest.raises(lockstep.LockstepError, match="PROTO/HOST:PORT"):
         lockstep.address("localhost")
+
+
+_FIELDS = st.dictionaries(st.text(max_size=8), st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=8),
+                          max_size=4)  # fmt: skip
+
+
+@given(st.integers(0, 2**32 - 1), st.text(min_size=1, max_size=12), _FIELDS, st.integers(-1, 2**40))
+def test_a_fault_request_round_trips_with_the_tick_it_was_asked_after(request_id, kind, fields, tick):
+    assert lockstep.decode_fault(lockstep.encode_fault(request_id, kind, fields, tick)) == (
+        request_id, kind, fields, tick,
+    )  # fmt: skip
+
+
+@given(st.integers(0, 2**32 - 1), st.booleans(), st.text(max_size=60), st.integers(0, 2**40))
+def test_a_fault_answer_round_trips_with_its_start_tick(request_id, ok, message, tick):
+    assert lockstep.decode_answer(lockstep.encode_answer(request_id, ok, message, tick)) == (
+        request_id, ok, message, tick,
+    )  # fmt: skip
+
+
+def test_malformed_fault_requests_and_answers_are_refused():
+    good = lockstep.encode_fault(7, "push", {"target": "q1"}, 12)
+    for bad in (good[:6], b"SKFQ" + bytes(4) + b"{not json", b"SKFQ" + bytes(4) + b"[1, 2]",
+                lockstep.encode_fault(7, "push", {}, 12).replace(b"12}", b'"x"}'), lockstep.encode_ack(3)):  # fmt: skip
+        with pytest.raises(lockstep.LockstepError):
+            lockstep.decode_fault(bad)
+    for bad in (b"SKFA" + bytes(4) + b'{"ok": true}', good, b"SKFA"):
+        with pytest.raises(lockstep.LockstepError):
+            lockstep.decode_answer(bad)

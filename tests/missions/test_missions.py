@@ -1,5 +1,6 @@
 """The flagship missions flown end to end by `fleet run` (lockstep): real world, firmware and ground-station
-processes. Each run's verdict, summary figures and record (MCAP with truth, plots) are checked."""
+processes. Each run's verdict, summary figures and record (MCAP with truth, plots) are checked; single_grasp and
+triangle_cbf are also flown in process (`--in-process`) and must be the same runs, byte for byte."""
 
 from __future__ import annotations
 
@@ -45,8 +46,42 @@ def test_single_grasp_grasps_carries_places_and_lands(tmp_path):
         assert (run_dir / f).exists(), f
     topics = _topics(run_dir / "recording.mcap")
     assert {"/mocap", "/gs/state", "/gs/command", "/events", "/steps", "/truth"} <= set(topics), topics
-    assert topics["/truth"] > 5000  # every tick of the flight
+    assert topics["/truth"] == summary["loop"]["ticks"] + 1  # every tick of the flight, and the world's next one
     assert "SUCCEEDED" in out and "payload error" in out
+    # The same mission in one process: the same run, byte for byte (the in-process lab, fleet/in_process.py).
+    code, in_process, same, out = fleet_run(tmp_path / "in_process", MISSIONS / "single_grasp.yaml", "--in-process")
+    assert code == 0, out
+    _assert_same_run(run_dir, summary, in_process, same)
+    assert _topics(in_process / "recording.mcap") == topics
+
+
+def _assert_same_run(a: Path, summary_a: dict, b: Path, summary_b: dict) -> None:
+    truth = (a / "truth.bin").read_bytes()
+    assert len(truth) > 1_000_000 and truth == (b / "truth.bin").read_bytes()
+    assert summary_a["steps"] == summary_b["steps"] and summary_a["metrics"] == summary_b["metrics"]
+    assert summary_a["loop"]["ticks"] == summary_b["loop"]["ticks"]
+
+
+def test_triangle_cbf_flown_in_process_without_a_socket_is_the_process_run_byte_for_byte(tmp_path, monkeypatch):
+    # The three-drone carry with its mid-carry push (a runtime fault: over the lockstep link between processes,
+    # handed to the world's queue in process; both start it at the same tick).
+    import socket
+
+    from fleet.mission_run import run_mission
+
+    code, run_dir, summary, out = fleet_run(tmp_path, MISSIONS / "triangle_cbf.yaml")
+    assert code == 0, out
+    assert next(s for s in summary["steps"] if s["kind"] == "disturb")["metrics"]["answer"].startswith("push")
+
+    def no_socket(*_args, **_kwargs):
+        raise AssertionError("the in-process lab opened a socket")
+
+    monkeypatch.setattr(socket, "socket", no_socket)
+    code, in_process = run_mission(MISSIONS / "triangle_cbf.yaml", tmp_path / "in_process", quiet=True,
+                                   in_process=True)  # fmt: skip
+    monkeypatch.undo()
+    assert code == 0
+    _assert_same_run(run_dir, summary, in_process, json.loads((in_process / "summary.json").read_text()))
 
 
 def test_two_drones_grasp_lift_and_carry_the_plank_around_a_square(tmp_path):

@@ -19,6 +19,7 @@ from numba import njit
 
 from dynamics import quadrotor, so3
 from dynamics.integrators import rk4_step
+from dynamics.rigid_body import RigidBodyState
 from vehicle_fw import attitude_control
 from vehicle_fw.attitude_control import AttitudeController, L1Gains
 
@@ -137,7 +138,7 @@ def fly_circle(
     plant = quadrotor.QuadrotorParams(mass=mass, inertia=true_inertia(added_mass))
     ctl = AttitudeController(NOMINAL.inertia, l1_enabled=l1)
     x0 = np.array([1.0, 0.0, 0.0])
-    y = quadrotor.QuadrotorState(x0, np.zeros(3), so3.from_euler_zyx(math.radians(roll0_deg), 0, 0), np.zeros(3)).pack()
+    y = RigidBodyState(x0, np.zeros(3), so3.from_euler_zyx(math.radians(roll0_deg), 0, 0), np.zeros(3)).pack()
     R_d_prev = None
     rows = []
     thetas = []
@@ -145,7 +146,7 @@ def fly_circle(
     e3 = np.array([0.0, 0.0, 1.0])
     for i in range(round(duration / H)):
         t = i * H
-        s = quadrotor.QuadrotorState.unpack(y)
+        s = RigidBodyState.unpack(y)
         x_d = np.array([math.cos(2 * t), math.sin(2 * t), 0.0])
         v_d = np.array([-2 * math.sin(2 * t), 2 * math.cos(2 * t), 0.0])
         a_d = -4.0 * x_d
@@ -157,7 +158,7 @@ def fly_circle(
         M = ctl.moment(s.R, s.Omega, R_d, Omega_d, np.zeros(3), H)
 
         def rhs(tt, z, f=f, M=M):
-            st = quadrotor.QuadrotorState.unpack(z)
+            st = RigidBodyState.unpack(z)
             return quadrotor.derivative(st, f, M, plant, M_ext=disturbance(st.R, tt, added_mass, external))
 
         y = rk4_step(rhs, t, y, H, quadrotor.project)
@@ -165,7 +166,7 @@ def fly_circle(
             diverged = True
             break
         if i % sample_every == 0:
-            s = quadrotor.QuadrotorState.unpack(y)
+            s = RigidBodyState.unpack(y)
             if l1:
                 pt = so3.configuration_error(ctl.R_hat, s.R)
                 et = float(np.linalg.norm(ctl.Omega_hat - ctl.R_hat.T @ s.R @ s.Omega))

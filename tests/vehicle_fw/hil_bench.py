@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames, motor, quadrotor, so3
 from dynamics.integrators import rk4_step
+from dynamics.rigid_body import RigidBodyState
 
 STEP = 1.0 / 800.0
 AIRFRAME = {  # the firmware's default parameters
@@ -44,7 +45,7 @@ class HilBench:
         self.motor = AIRFRAME["motor"]
         self.A = motor.allocation_matrix(AIRFRAME["arm"], self.motor.torque_per_thrust)
         R = so3.from_euler_zyx(0.0, 0.0, yaw) if R0 is None else R0
-        self.y = quadrotor.QuadrotorState(np.array(position, float), np.zeros(3), R, np.zeros(3)).pack()
+        self.y = RigidBodyState(np.array(position, float), np.zeros(3), R, np.zeros(3)).pack()
         self.speed = np.zeros(4)
         self.commands = np.zeros(4)
         self.magnet = False
@@ -79,8 +80,8 @@ class HilBench:
         raise TimeoutError("the firmware never sent its HIL heartbeat")
 
     @property
-    def state(self) -> quadrotor.QuadrotorState:
-        return quadrotor.QuadrotorState.unpack(self.y)
+    def state(self) -> RigidBodyState:
+        return RigidBodyState.unpack(self.y)
 
     # --- physics --------------------------------------------------------------------------------------------------
     def _wrench(self) -> tuple[float, np.ndarray]:
@@ -104,7 +105,7 @@ class HilBench:
         self.speed = motor.lag_step(self.speed, self.commands if self.armed else np.zeros(4), self.motor, STEP)
         f, M = self._wrench()
         self.y = rk4_step(
-            lambda _t, z: quadrotor.derivative(quadrotor.QuadrotorState.unpack(z), f, M, self.params),
+            lambda _t, z: quadrotor.derivative(RigidBodyState.unpack(z), f, M, self.params),
             0.0,
             self.y,
             STEP,
@@ -113,7 +114,7 @@ class HilBench:
         if self.y[2] < 0.0 or self._on_ground(f):
             s = self.state
             yaw = math.atan2(s.R[1, 0], s.R[0, 0])
-            self.y = quadrotor.QuadrotorState(
+            self.y = RigidBodyState(
                 np.array([s.x[0], s.x[1], 0.0]), np.zeros(3), so3.from_euler_zyx(0.0, 0.0, yaw), np.zeros(3)
             ).pack()
 
