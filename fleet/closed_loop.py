@@ -1,6 +1,7 @@
-"""A simulated lab (world and firmware processes, lockstep) flown by a GroundStation in this process, and the usual
-flight prelude (take-off, grasp, a load-tracking run): the harness of the closed-loop ground-station tests and of the
-ground-station benchmarks. It composes the fleet and the ground station, which only a composition root may do."""
+"""A simulated lab flown by a GroundStation in this process — its world and firmwares as processes (lockstep,
+:func:`simulated_lab`) or in this process too (:func:`in_process_lab`) — and the usual flight prelude (take-off,
+grasp, a load-tracking run): the harness of the closed-loop ground-station tests and of the ground-station
+benchmarks. It composes the fleet and the ground station, which only a composition root may do."""
 
 from __future__ import annotations
 
@@ -43,6 +44,28 @@ def simulated_lab(tmp_path: Path, fleet, name: str, world_args=(), options=None,
         if gs is not None:
             gs.close()
         run.stop()
+
+
+@contextlib.contextmanager
+def in_process_lab(tmp_path: Path, fleet, name: str, options=None):
+    """A shipped fleet file (or a FleetConfig) as an in-process lab (fleet.in_process) and a GroundStation on its
+    edges: (ground station, lab). The world's truth is ``lab.world.physics``; nothing opens a socket."""
+    from fleet.in_process import InProcessLab
+
+    cfg = fleet_file.load(FLEETS / fleet) if isinstance(fleet, str) else fleet
+    cfg = launcher.resolve(cfg, 0, name, "lockstep")
+    run_dir = tmp_path / name
+    run_dir.mkdir(parents=True)
+    fleet_file.write_resolved(cfg, run_dir / "fleet.json")
+    lab = InProcessLab(cfg, run_dir)
+    o = options or GroundStationOptions()
+    gs_view = gs_lab.load(run_dir / "fleet.json")
+    gs = GroundStation(gs_view, lab.edges(gs_view, o.link), o, log=lambda _m: None)
+    try:
+        yield gs, lab
+    finally:
+        gs.close()
+        lab.finish()
 
 
 def take_off(gs: GroundStation, names: list[str], height: float, duration: float = 3.0) -> None:

@@ -143,6 +143,9 @@ class _LabBus:
         self.clock = clock
         self.latest_state: dict[str, bytes] = {}
 
+    def join(self) -> None:
+        """The world here runs only when the ground station's clock asks it to: nothing to announce."""
+
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self.latest_state[vehicle] = payload
 

@@ -8,12 +8,15 @@ between ticks, and answered at once. Anything else arriving on the socket is cou
 
 from __future__ import annotations
 
+import logging
 import select
 import socket
 import time
 from collections.abc import Callable
 
 from interfaces import lockstep
+
+log = logging.getLogger("fleet.world")
 
 
 class WorldLockstepLink:
@@ -52,6 +55,9 @@ class WorldLockstepLink:
             except OSError:
                 return
             if data == lockstep.JOIN:
+                if addr != self.peer:
+                    log.info("lockstep: JOIN from %s:%d%s", *addr, f" (was {self.peer[0]}:{self.peer[1]})" if self.peer
+                             else "")  # fmt: skip
                 self.peer = addr
                 self.joins += 1
                 continue

@@ -49,6 +49,7 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
     from groundstation.engine import GroundStation, GroundStationOptions
     from groundstation.missions import plots, summary
     from groundstation.missions.recording import Recorder
+    from groundstation.missions.runlog import Outcome
     from groundstation.missions.runner import MissionRunner
 
     def say(text: str) -> None:
@@ -76,9 +77,9 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
     code = EXIT_OK
     try:
         outcome = runner.run()
-        code = EXIT_OK if outcome == "succeeded" else EXIT_FAILED
+        code = EXIT_OK if outcome == Outcome.SUCCEEDED else EXIT_FAILED
     except Exception as exc:  # a lost lab: no heartbeat, no mocap, a clock that stopped
-        runner.outcome, runner.message = "failed", f"infrastructure: {type(exc).__name__}: {exc}"
+        runner.outcome, runner.message = Outcome.FAILED, f"infrastructure: {type(exc).__name__}: {exc}"
         say(f"groundstation: {runner.message}")
         code = EXIT_INFRA
     finally:

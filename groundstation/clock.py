@@ -59,6 +59,8 @@ class LockstepClock:
                 else:
                     why = (f"no tick from the world within {self.start_timeout:g} s of joining: it is not running, "
                            "or is still waiting for its firmwares (see its log)")  # fmt: skip
+                if getattr(self.link, "malformed", 0):
+                    why += f"; {self.link.malformed} datagram(s) on the lockstep link were not ticks"
                 raise ClockLostError(why)
             msg, frames = got
             if msg.tick <= self.last:

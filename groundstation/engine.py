@@ -173,6 +173,9 @@ class GroundStation:
         self.cbf_infeasible_ticks = 0
         self._dist = _DisturbanceState(0)
         self.frame_listeners: list[Callable[[wire.MocapFrame], None]] = []  # e.g. a recorder; called in step()
+        # Last: a lockstep world waits for our acknowledgements from here on, so everything slow (compiling or
+        # loading the kernels above) is done.
+        edges.bus.join()
 
     # --- time -----------------------------------------------------------------------------------------------
     @property

@@ -24,7 +24,7 @@ from dynamics import kernels as k
 from dynamics.quadrotor import GRAVITY, heading
 from dynamics.suspended_payload import SuspendedPayloadParams
 from dynamics.trajectories import Hold
-from groundstation.control.agent import AgentState, Command
+from groundstation.control.agent import AgentState, Command, TaskController
 from groundstation.control.feedforward import FeedforwardControl
 from groundstation.control.geopd import GeoPdControl, GeoPdGains
 from groundstation.control.hybrid import HybridParams, HybridPayloadControl
@@ -112,7 +112,7 @@ class Vehicle:
         yaw = math.radians(spec.initial.yaw_deg) if spec.initial is not None else 0.0
         self.yaw = yaw
         self.task = Task.IDLE
-        self.controller = None
+        self.controller: TaskController | None = None
         self.reference = None
         self.t0 = 0.0  # s, when the current reference started
         self.command: Command | None = None
@@ -209,14 +209,13 @@ class Vehicle:
             return "idle"
         if self.task == Task.GROUP:
             return "centralized"
-        if isinstance(self.controller, HybridPayloadControl):
-            return self.controller.active if self.controller.mode == CableMode.TAUT else "position"
-        return self.controller.name
+        return self.controller.label
 
     @property
     def cable_mode(self) -> CableMode:
-        if isinstance(self.controller, HybridPayloadControl):
-            return self.controller.mode
+        mode = self.controller.cable_mode if self.controller is not None else None
+        if mode is not None:
+            return mode
         if self.gripper is None:
             return CableMode.NONE
         return CableMode.SLACK if self.cable.slack else CableMode.TAUT
@@ -227,15 +226,12 @@ class Vehicle:
         if self.task == Task.POSITION:
             ref = self.reference.at(t - self.t0)
             self.controller.mass = self.hanging_mass()
-            cmd = self.controller.compute(s, ref)
+            cmd = self.controller.compute(s, ref, t)
             self.x_ref, self.error = ref.x, s.x_Q - ref.x
         elif self.task == Task.PAYLOAD:
             ref = self.reference.at(t - self.t0)
-            if isinstance(self.controller, HybridPayloadControl):
-                cmd = self.controller.compute(s, ref, t)
-                self.fallback = bool(getattr(self.controller.payload, "fell_back", False))
-            else:
-                cmd = self.controller.compute(s, ref)
+            cmd = self.controller.compute(s, ref, t)
+            self.fallback = self.controller.fell_back
             self.x_ref, self.error = ref.x_L, s.x_L - ref.x_L
         else:
             return None

@@ -22,14 +22,18 @@ from groundstation.control.reference import PayloadSample
 
 
 class FeedforwardControl:
-    name = "feedforward"
+    """F_ff: a :class:`~groundstation.control.agent.TaskController`."""
+
+    name = label = "feedforward"
+    cable_mode = None
+    fell_back = False
 
     def __init__(self, m_Q: float, m_L: float, gains: PositionGains | None = None):
         self.m_Q, self.m_L = m_Q, m_L
         self.gains = gains or PositionGains()
         self.error = np.zeros(3)
 
-    def compute(self, s: AgentState, ref: PayloadSample) -> Command:
+    def compute(self, s: AgentState, ref: PayloadSample, t: float = 0.0) -> Command:
         g = self.gains
         F = ref.F - self.m_Q * (g.kp * (s.x_A - ref.x_Q) + g.kd * (s.v_Q - ref.v_Q))
         self.error = s.x_L - ref.x_L

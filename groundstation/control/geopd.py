@@ -99,6 +99,7 @@ def geopd_force(x_L, v_L, q, omega, ref_x, ref_v, ref_a, ref_omega, ref_omega_do
 
 class GeoPdControl:
     name = "geopd"
+    fell_back = False  # it has no fallback (VMPC, which has one, says so per tick)
 
     def __init__(self, m_Q: float, m_L: float, l: float, gains: GeoPdGains | None = None, tick: float = TICK):
         self.m_Q, self.m_L, self.l = m_Q, m_L, l

@@ -59,6 +59,17 @@ class HybridPayloadControl:
     def active(self) -> str:
         return self.payload.name if self.mode == TAUT else "position"
 
+    # As a TaskController (groundstation.control.agent):
+    label = active
+
+    @property
+    def cable_mode(self) -> CableMode:
+        return self.mode
+
+    @property
+    def fell_back(self) -> bool:
+        return self.mode == TAUT and self.payload.fell_back
+
     def _set(self, mode: str, t: float) -> None:
         if mode != self.mode:
             self.mode = mode

@@ -104,9 +104,12 @@ def position_force(x, v, x_d, v_d, a_d, m, kp, kd):
 
 
 class PositionControl:
-    """π_Q for a mass ``mass`` [kg] at the quadrotor's centre of mass, tracking a :class:`QuadrotorSample`."""
+    """π_Q for a mass ``mass`` [kg] at the quadrotor's centre of mass, tracking a :class:`QuadrotorSample`; a
+    :class:`~groundstation.control.agent.TaskController`."""
 
-    name = "position"
+    name = label = "position"
+    cable_mode = None
+    fell_back = False
 
     def __init__(self, mass: float, gains: PositionGains | None = None, l1: PositionL1Params | None = None):
         self.mass = mass
@@ -115,7 +118,7 @@ class PositionControl:
         self.error = np.zeros(3)
         self._max_tilt = math.radians(self.gains.max_tilt_deg)
 
-    def compute(self, s: AgentState, ref: QuadrotorSample) -> Command:
+    def compute(self, s: AgentState, ref: QuadrotorSample, t: float = 0.0) -> Command:
         g, m = self.gains, self.mass
         self.error = s.x_Q - ref.x
         F = position_force(s.x_Q, s.v_Q, ref.x, ref.v, ref.a, m, g.kp, g.kd)

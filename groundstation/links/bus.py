@@ -4,8 +4,8 @@ Keys under the lab's prefix (``zenoh.prefix`` of the fleet file, e.g. ``skyhook/
 
     mocap/frame          subscribed in real time: every mocap frame, decoded in zenoh's thread and handed over under
                          a lock (in lockstep the frames come with each tick on the lockstep link instead)
-    gs/alive             liveliness token, declared only in lockstep: "wait for my acks" (the ticks and acks
-                         themselves go over the lockstep link, interfaces.lockstep_link)
+    gs/alive             liveliness token, declared only in lockstep (:meth:`GroundBus.join`): "wait for my acks"
+                         (the ticks and acks themselves go over the lockstep link, interfaces.lockstep_link)
     gs/state/<vehicle>   published (drop on congestion: a slow listener must never stall the loop)
     sim/fault/<kind>     queried, without blocking (a simulated world only): :meth:`GroundBus.request_fault`; in
                          lockstep the request goes over the lockstep link instead, which fixes the tick it starts at
@@ -43,7 +43,8 @@ class GroundBus:
             )
             for v in vehicles
         }
-        self._token = self.session.liveliness().declare_token(key(self.prefix, GS_ALIVE)) if lockstep else None
+        self._lockstep = lockstep
+        self._token = None  # gs/alive, declared by join()
 
     def _on_frame(self, sample) -> None:
         try:
@@ -61,6 +62,12 @@ class GroundBus:
         with self._lock:
             frames, self._frames = self._frames, []
         return frames
+
+    def join(self) -> None:
+        """Lockstep: declare ``gs/alive`` — from now on the world waits for our acknowledgements (10 s at most
+        each), so this comes last, once the engine is built (its compiled kernels loaded)."""
+        if self._lockstep and self._token is None:
+            self._token = self.session.liveliness().declare_token(key(self.prefix, GS_ALIVE))
 
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self._state[vehicle].put(payload)

@@ -10,7 +10,8 @@ and every mission step run the same way on any of them:
 - the in-process lab (:mod:`fleet.in_process`) passes managers on memory ports (interfaces.datagram), a bus that
   hands fault requests straight to its world, and a clock that steps that world.
 
-A bus has ``publish_state(vehicle, payload)``, ``request_fault(kind, fields)`` (an object whose ``poll()`` gives
+A bus has ``join()`` (called once the engine is built: a lockstep world waits for it from then on),
+``publish_state(vehicle, payload)``, ``request_fault(kind, fields)`` (an object whose ``poll()`` gives
 None until the world answers (ok, message)) and ``close()``; a clock has ``lockstep``, ``next()``,
 ``take_frames()``, ``done(tick)`` and ``close()``.
 """
@@ -32,6 +33,7 @@ from interfaces.wire import MocapFrame
 
 
 class Bus(Protocol):
+    def join(self) -> None: ...
     def publish_state(self, vehicle: str, payload: bytes) -> None: ...
     def request_fault(self, kind: str, fields: dict): ...
     def close(self) -> None: ...

@@ -7,10 +7,21 @@ Units SI, world ENU; times are ground-station seconds (simulated time in lockste
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+class Outcome(enum.StrEnum):
+    """How a step, or the whole mission, went (the summary's ``outcome``)."""
+
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"  # the step's own failure (a timeout, a refused fault, a grasp that never held)
+    ABORTED = "aborted"  # stopped because another step failed (a parallel sibling; the mission after a failure)
+    SKIPPED = "skipped"  # never started: an earlier step aborted the mission
 
 
 @dataclass
@@ -20,7 +31,7 @@ class StepRecord:
     label: str  # what the step does, for a person ("grasp plank/left with q1")
     t_start: float  # s
     t_end: float | None = None  # s
-    outcome: str = "running"  # running | succeeded | failed | aborted | skipped
+    outcome: Outcome = Outcome.RUNNING
     message: str = ""
     metrics: dict = field(default_factory=dict)
 

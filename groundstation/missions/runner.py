@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from groundstation.missions import schema, steps
-from groundstation.missions.runlog import RunLog, StepRecord
+from groundstation.missions.runlog import Outcome, RunLog, StepRecord
 from groundstation.vehicle import Task
 from interfaces import wire
 
@@ -41,7 +41,7 @@ class MissionRunner:
             [v.name for v in lab.vehicles], [p.name for p in lab.world.payloads],
             {v.name: v.cable.length for v in lab.vehicles}, cbf.delta if cbf.cbf else None,
         )  # fmt: skip
-        self.outcome = "running"
+        self.outcome = Outcome.RUNNING
         self.message = ""
         self.wall_start = 0.0
         self.wall_time = 0.0
@@ -59,7 +59,7 @@ class MissionRunner:
         try:
             gs.connect()
         except Exception as exc:
-            self.outcome, self.message = "failed", f"cannot connect: {exc}"
+            self.outcome, self.message = Outcome.FAILED, f"cannot connect: {exc}"
             raise
         for p in self.log.payloads:
             track = gs.intake[p]
@@ -67,7 +67,7 @@ class MissionRunner:
                 self.ctx.rest_z[p] = float(track.position[2])
         total = len(self.mission.steps)
         for index, kind, s in self.mission.steps:
-            record = StepRecord(index, kind, schema.step_label(kind, s), gs.t)
+            record = StepRecord(index, kind, schema.step_label(s), gs.t)
             self.log.steps.append(record)
             self.say(f"[{index:>2}/{total}] {record.label} …")
             self._record_step(record)
@@ -81,9 +81,9 @@ class MissionRunner:
                 self._abort()
                 break
         else:
-            self.outcome = "succeeded"
+            self.outcome = Outcome.SUCCEEDED
         for index, kind, s in self.mission.steps[len(self.log.steps) :]:
-            self.log.steps.append(StepRecord(index, kind, schema.step_label(kind, s), gs.t, gs.t, "skipped"))
+            self.log.steps.append(StepRecord(index, kind, schema.step_label(s), gs.t, gs.t, Outcome.SKIPPED))
         self.wall_time = time.monotonic() - self.wall_start
         return self.outcome
 
@@ -91,15 +91,15 @@ class MissionRunner:
         if kind == "parallel":
             subs = []
             for j, (sub_kind, sub) in enumerate(s.steps):
-                rec = StepRecord(f"{record.index}.{j + 1}", sub_kind, schema.step_label(sub_kind, sub), self.gs.t)
+                rec = StepRecord(f"{record.index}.{j + 1}", sub_kind, schema.step_label(sub), self.gs.t)
                 self.log.steps.append(rec)
                 gen = steps.start(self.ctx, sub_kind, sub, rec.metrics)
                 timeout = sub.timeout or steps.default_timeout(sub_kind, sub)
                 subs.append([gen, rec, timeout, sub])
             ok = self._advance(subs)
             record.t_end = self.gs.t
-            failed = [rec for _, rec, _, sub in subs if rec.outcome == "failed" and sub.on_fail == "abort"]
-            record.outcome = "failed" if failed else "succeeded"
+            failed = [rec for _, rec, _, sub in subs if rec.outcome == Outcome.FAILED and sub.on_fail == "abort"]
+            record.outcome = Outcome.FAILED if failed else Outcome.SUCCEEDED
             record.message = "; ".join(f"{rec.index}: {rec.message}" for rec in failed)
             return ok or not failed
         timeout = s.timeout or steps.default_timeout(kind, s)
@@ -119,16 +119,16 @@ class MissionRunner:
                         raise steps.StepFailedError(f"timed out after {timeout:g} s")
                     next(gen)
                 except StopIteration:
-                    rec.outcome, rec.t_end = "succeeded", self.gs.t
+                    rec.outcome, rec.t_end = Outcome.SUCCEEDED, self.gs.t
                     running.remove(item)
                 except steps.StepFailedError as exc:
-                    rec.outcome, rec.t_end, rec.message = "failed", self.gs.t, str(exc)
+                    rec.outcome, rec.t_end, rec.message = Outcome.FAILED, self.gs.t, str(exc)
                     running.remove(item)
                     ok = False
                     if sub.on_fail == "abort":  # the group fails with it; stop its siblings too
                         for other in running:
                             other[0].close()
-                            other[1].outcome, other[1].t_end = "aborted", self.gs.t
+                            other[1].outcome, other[1].t_end = Outcome.ABORTED, self.gs.t
                         running.clear()
                         break  # the siblings later in this pass are closed: advancing them would count them done
             if running:
@@ -174,7 +174,7 @@ class MissionRunner:
         while gs.t < end and any(v.manager.telemetry.armed for v in airborne):
             self.tick()
         landed = not any(v.manager.telemetry.armed for v in airborne)
-        self.outcome = "failed" if landed else "aborted"
+        self.outcome = Outcome.FAILED if landed else Outcome.ABORTED
         self.say("abort: every vehicle landed and disarmed" if landed else "abort: not every vehicle disarmed in 40 s")
 
     # --- the record ------------------------------------------------------------------------------------------

@@ -137,15 +137,50 @@ class Path_(_Strict):
 
 # --- steps -----------------------------------------------------------------------------------------------------
 class StepBase(_Strict):
+    """A mission step. Each kind checks itself against the lab (:meth:`check`, problems located in the mission
+    file), names the vehicles it flies (:meth:`flown`, so a parallel group can refuse a vehicle flown twice) and
+    says what it does in a few words (:meth:`describe`, for progress lines unless ``label`` says it)."""
+
     timeout: Positive | None = None  # s; default per step kind
     on_fail: Literal["abort", "continue"] = "abort"
     label: str | None = None
+
+    def check(self, c: Checker, where: tuple) -> None:
+        """Report to ``c`` what is wrong with this step in ``c``'s lab; ``where`` is its path in the file."""
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return []
+
+    def describe(self) -> str:
+        raise NotImplementedError
 
 
 class Takeoff(StepBase):
     vehicles: list[str] | None = None  # default: every vehicle
     height: Positive = 1.5  # m above where each starts
     duration: Positive = 3.0  # s
+
+    def check(self, c: Checker, where: tuple) -> None:
+        names = self.vehicles if self.vehicles is not None else list(c.vehicles)
+        grounded, need = [], 0.0
+        for k, n in enumerate(names):
+            v = c.vehicle((*where, "vehicles", k), n) if self.vehicles is not None else c.vehicles[n]
+            if v is None:
+                continue
+            z0 = v.initial.position[2] if v.initial is not None else 0.0
+            c.height_ok((*where, "height"), v, z0 + self.height)
+            if z0 + self.height - v.cable.length < 0.1:
+                grounded.append(n)
+                need = max(need, v.cable.length + 0.1 - z0)
+        if grounded:
+            why = f"a take-off by {self.height:.2f} m leaves the gripper of {', '.join(grounded)} on the ground"
+            c.problem((*where, "height"), f"{why}; climb at least {need:.2f} m")
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return list(self.vehicles or all_vehicles)
+
+    def describe(self) -> str:
+        return f"take off by {self.height:g} m" + (f" ({', '.join(self.vehicles)})" if self.vehicles else "")
 
 
 class Goto(StepBase):
@@ -161,12 +196,39 @@ class Goto(StepBase):
             raise ValueError("give exactly one of 'position' or 'offset'")
         return self
 
+    def check(self, c: Checker, where: tuple) -> None:
+        v = c.vehicle((*where, "vehicle"), self.vehicle)
+        if self.position is None or v is None:
+            return
+        c.height_ok((*where, "position"), v, self.position[2] + (v.cable.length if self.point == "gripper" else 0.0))
+        if self.position[2] - (v.cable.length if self.point == "quadrotor" else 0.0) < -1e-9:
+            c.problem((*where, "position"), f"z = {self.position[2]:.2f} m puts {self.vehicle}'s gripper below the "
+                      "ground")  # fmt: skip
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return [self.vehicle]
+
+    def describe(self) -> str:
+        where = list(self.position) if self.position is not None else f"+{list(self.offset)}"
+        return f"{self.vehicle} {self.point} to {where}"
+
 
 class Track(StepBase):
     vehicle: str
     path: Path_
     point: Literal["quadrotor", "gripper"] = "quadrotor"
     controller: Literal["feedforward", "geopd", "vmpc"] | None = None  # for point: gripper; default the mission's
+
+    def check(self, c: Checker, where: tuple) -> None:
+        v = c.vehicle((*where, "vehicle"), self.vehicle)
+        if self.path.planned is not None:
+            c.plan(where, self.path.planned, v, self.point)
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return [self.vehicle]
+
+    def describe(self) -> str:
+        return f"{self.vehicle} {self.point} tracks {_path_words(self.path)}"
 
 
 class Grasp(StepBase):
@@ -175,37 +237,112 @@ class Grasp(StepBase):
     attempts: Annotated[int, Field(ge=1, le=10)] = 3
     approach_height: Positive = 0.2  # m of the gripper above the plate before the descent
 
+    def check(self, c: Checker, where: tuple) -> None:
+        c.vehicle((*where, "vehicle"), self.vehicle)
+        name, plate = self.target.split("/")
+        p = c.payload((*where, "target"), name)
+        if p is not None and plate not in p.plate_positions:
+            c.problem((*where, "target"), f"{name!r} has no plate {plate!r} (plates: "
+                      f"{', '.join(p.plate_positions) or 'none'})")  # fmt: skip
 
-class Lift(StepBase):
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return [self.vehicle]
+
+    def describe(self) -> str:
+        return f"{self.vehicle} grasps {self.target}"
+
+
+class _PayloadStep(StepBase):
+    """A step of a payload and the vehicles holding it (lift, carry, place)."""
+
     payload: str
     by: list[str] = Field(min_length=1)
+
+    def check(self, c: Checker, where: tuple) -> None:
+        c.payload((*where, "payload"), self.payload)
+        if len(set(self.by)) != len(self.by):
+            c.problem((*where, "by"), "a vehicle is listed twice")
+        for k, n in enumerate(self.by):
+            c.vehicle((*where, "by", k), n)
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return list(self.by)
+
+
+class Lift(_PayloadStep):
     height: Positive = 0.5  # m
     duration: Positive = 4.0  # s
 
+    def check(self, c: Checker, where: tuple) -> None:
+        super().check(c, where)
+        for n in self.by:
+            v = c.vehicles.get(n)
+            if v is not None:
+                z0 = v.initial.position[2] if v.initial is not None else 0.0
+                c.height_ok((*where, "height"), v, z0 + v.cable.length + self.height + 0.2)
 
-class Carry(StepBase):
-    payload: str
-    by: list[str] = Field(min_length=1)
+    def describe(self) -> str:
+        return f"lift {self.payload} by {self.height:g} m ({', '.join(self.by)})"
+
+
+class Carry(_PayloadStep):
     path: Path_
 
+    def check(self, c: Checker, where: tuple) -> None:
+        super().check(c, where)
+        if self.path.planned is None:
+            return
+        if len(self.by) != 1:
+            c.problem((*where, "path", "planned"), "a planned path is for one quadrotor with a suspended load "
+                      "(chapter 5): carry it with one vehicle")  # fmt: skip
+        else:
+            c.plan(where, self.path.planned, c.vehicles.get(self.by[0]), "gripper")
 
-class Place(StepBase):
-    payload: str
-    by: list[str] = Field(min_length=1)
+    def describe(self) -> str:
+        return f"carry {self.payload} along {_path_words(self.path)} ({', '.join(self.by)})"
+
+
+class Place(_PayloadStep):
     duration: Positive = 4.0  # s
+
+    def describe(self) -> str:
+        return f"place {self.payload} ({', '.join(self.by)})"
 
 
 class Release(StepBase):
     vehicles: list[str] = Field(min_length=1)
     rise: Positive = 0.3  # m the grippers climb after the magnets are off
 
+    def check(self, c: Checker, where: tuple) -> None:
+        for k, n in enumerate(self.vehicles):
+            c.vehicle((*where, "vehicles", k), n)
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return list(self.vehicles)
+
+    def describe(self) -> str:
+        return f"release ({', '.join(self.vehicles)})"
+
 
 class Land(StepBase):
     vehicles: list[str] | None = None
 
+    def check(self, c: Checker, where: tuple) -> None:
+        for k, n in enumerate(self.vehicles or []):
+            c.vehicle((*where, "vehicles", k), n)
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return list(self.vehicles or all_vehicles)
+
+    def describe(self) -> str:
+        return "land" + (f" ({', '.join(self.vehicles)})" if self.vehicles else "")
+
 
 class Wait(StepBase):
     seconds: Annotated[float, Field(ge=0)]
+
+    def describe(self) -> str:
+        return f"wait {self.seconds:g} s"
 
 
 class Disturb(StepBase):
@@ -226,10 +363,29 @@ class Disturb(StepBase):
         skip = {"timeout", "on_fail", "label", "fault", "after"}
         return {k: v for k, v in self.model_dump().items() if k not in skip and v is not None}
 
+    def check(self, c: Checker, where: tuple) -> None:
+        if self.target is None:
+            return
+        bodies = set(c.vehicles) | {f"{n}_gripper" for n in c.vehicles} | set(c.payloads)
+        if self.target not in bodies:
+            c.problem((*where, "target"), f"no body {self.target!r} (bodies: {', '.join(sorted(bodies))})")
+
+    def describe(self) -> str:
+        return f"disturb: {self.fault}" + (f" on {self.target}" if self.target else "")
+
 
 class Params(StepBase):
     vehicle: str
     set: dict[str, float] = Field(min_length=1)
+
+    def check(self, c: Checker, where: tuple) -> None:
+        c.vehicle((*where, "vehicle"), self.vehicle)
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return [self.vehicle]
+
+    def describe(self) -> str:
+        return f"{self.vehicle}: set {', '.join(f'{k}={v:g}' for k, v in self.set.items())}"
 
 
 STEP_KINDS: dict[str, type[StepBase]] = {
@@ -241,6 +397,10 @@ STEP_KINDS: dict[str, type[StepBase]] = {
 class Parallel(_Strict):
     steps: list  # of (kind, StepBase)
     on_fail: Literal["abort", "continue"] = "abort"
+    label: str | None = None
+
+    def describe(self) -> str:
+        return " ‖ ".join(step_label(sub) for _, sub in self.steps)
 
 
 # --- the mission -----------------------------------------------------------------------------------------------
@@ -394,129 +554,78 @@ def _step(src: ConfigSource, where: tuple, raw: Any, problems: list, allow_paral
         return None
 
 
-def _check(m: Mission) -> list[ConfigProblem]:
-    """Names, targets and heights against the lab."""
-    src, lab = m.source, m.lab
-    vehicles = {v.name: v for v in lab.vehicles}
-    payloads = {p.name: p for p in lab.world.payloads}
-    fence = m.head.safety.geofence
-    out: list[ConfigProblem] = []
+class Checker:
+    """What a step checks itself against: the lab's vehicles and payloads and the mission's geofence; it collects the
+    problems, located in the mission file, and loads each planned path (into ``mission.plans``)."""
 
-    def vehicle(where, name):
-        if name not in vehicles:
-            out.append(src.problem(where, f"no vehicle {name!r} in the fleet (vehicles: {', '.join(vehicles)})"))
+    def __init__(self, m: Mission):
+        self.mission, self.src = m, m.source
+        self.vehicles = {v.name: v for v in m.lab.vehicles}
+        self.payloads = {p.name: p for p in m.lab.world.payloads}
+        self.fence = m.head.safety.geofence
+        self.problems: list[ConfigProblem] = []
+
+    def problem(self, where: tuple, message: str) -> None:
+        self.problems.append(self.src.problem(where, message))
+
+    def vehicle(self, where: tuple, name: str):
+        if name not in self.vehicles:
+            self.problem(where, f"no vehicle {name!r} in the fleet (vehicles: {', '.join(self.vehicles)})")
             return None
-        return vehicles[name]
+        return self.vehicles[name]
 
-    def payload(where, name):
-        if name not in payloads:
-            known = ", ".join(payloads) or "none"
-            out.append(src.problem(where, f"no payload {name!r} in the fleet (payloads: {known})"))
+    def payload(self, where: tuple, name: str):
+        if name not in self.payloads:
+            self.problem(where, f"no payload {name!r} in the fleet (payloads: {', '.join(self.payloads) or 'none'})")
             return None
-        return payloads[name]
+        return self.payloads[name]
 
-    def height_ok(where, v, z_top):
-        if v is None:
-            return
-        if z_top > fence.max[2]:
-            out.append(src.problem(where, f"{v.name} would fly to z = {z_top:.2f} m, above the geofence's "
-                                          f"{fence.max[2]:.2f} m"))  # fmt: skip
+    def height_ok(self, where: tuple, v, z_top: float) -> None:
+        if v is not None and z_top > self.fence.max[2]:
+            self.problem(where, f"{v.name} would fly to z = {z_top:.2f} m, above the geofence's "
+                                f"{self.fence.max[2]:.2f} m")  # fmt: skip
 
-    def one(where, kind, s):
-        if kind == "takeoff":
-            names = s.vehicles if s.vehicles is not None else list(vehicles)
-            grounded, need = [], 0.0
-            for k, n in enumerate(names):
-                v = vehicle((*where, "vehicles", k), n) if s.vehicles is not None else vehicles[n]
-                if v is None:
-                    continue
-                z0 = v.initial.position[2] if v.initial is not None else 0.0
-                height_ok((*where, "height"), v, z0 + s.height)
-                if z0 + s.height - v.cable.length < 0.1:
-                    grounded.append(n)
-                    need = max(need, v.cable.length + 0.1 - z0)
-            if grounded:
-                why = f"a take-off by {s.height:.2f} m leaves the gripper of {', '.join(grounded)} on the ground"
-                out.append(src.problem((*where, "height"), f"{why}; climb at least {need:.2f} m"))
-        elif kind in ("goto", "track", "params"):
-            v = vehicle((*where, "vehicle"), s.vehicle)
-            if kind == "track" and s.path.planned is not None:
-                plan(where, s.path.planned, v, s.point)
-            if kind == "goto" and s.position is not None and v is not None:
-                z = s.position[2] + (v.cable.length if s.point == "gripper" else 0.0)
-                height_ok((*where, "position"), v, z)
-                low = s.position[2] - (v.cable.length if s.point == "quadrotor" else 0.0)
-                if low < -1e-9:
-                    out.append(src.problem((*where, "position"), f"z = {s.position[2]:.2f} m puts {s.vehicle}'s "
-                                           "gripper below the ground"))  # fmt: skip
-        elif kind == "grasp":
-            vehicle((*where, "vehicle"), s.vehicle)
-            name, plate = s.target.split("/")
-            p = payload((*where, "target"), name)
-            if p is not None and plate not in p.plate_positions:
-                out.append(src.problem((*where, "target"), f"{name!r} has no plate {plate!r} (plates: "
-                                       f"{', '.join(p.plate_positions) or 'none'})"))  # fmt: skip
-        elif kind in ("lift", "carry", "place"):
-            payload((*where, "payload"), s.payload)
-            if kind == "carry" and s.path.planned is not None:
-                if len(s.by) != 1:
-                    out.append(src.problem((*where, "path", "planned"), "a planned path is for one quadrotor with a "
-                                           "suspended load (chapter 5): carry it with one vehicle"))  # fmt: skip
-                else:
-                    plan(where, s.path.planned, vehicles.get(s.by[0]), "gripper")
-            if len(set(s.by)) != len(s.by):
-                out.append(src.problem((*where, "by"), "a vehicle is listed twice"))
-            for k, n in enumerate(s.by):
-                v = vehicle((*where, "by", k), n)
-                if kind == "lift" and v is not None:
-                    z0 = v.initial.position[2] if v.initial is not None else 0.0
-                    height_ok((*where, "height"), v, z0 + v.cable.length + s.height + 0.2)
-        elif kind in ("release", "land"):
-            for k, n in enumerate(s.vehicles or []):
-                vehicle((*where, "vehicles", k), n)
-        elif kind == "disturb" and s.target is not None:
-            bodies = set(vehicles) | {f"{n}_gripper" for n in vehicles} | set(payloads)
-            if s.target not in bodies:
-                out.append(
-                    src.problem((*where, "target"), f"no body {s.target!r} (bodies: {', '.join(sorted(bodies))})")
-                )
-
-    def plan(where, spec: PlannedPath, v, point: str) -> None:
+    def plan(self, where: tuple, spec: PlannedPath, v, point: str) -> None:
         at = (*where, "path", "planned")
         if point != "gripper":
-            out.append(src.problem((*where, "point"), "a planned path is a payload trajectory: point must be gripper"))
+            self.problem((*where, "point"), "a planned path is a payload trajectory: point must be gripper")
             return
         try:
-            traj = load_plan(spec, Path(src.file).parent, src, (*at, "problem"))
+            traj = load_plan(spec, Path(self.src.file).parent, self.src, (*at, "problem"))
         except ConfigError as exc:  # an inline problem's own problems, already located in the mission
-            out.extend(exc.problems if isinstance(spec.problem, dict) else [src.problem(at, str(exc))])
+            if isinstance(spec.problem, dict):
+                self.problems.extend(exc.problems)
+            else:
+                self.problem(at, str(exc))
             return
         except ValueError as exc:
-            out.append(src.problem(at, str(exc)))
+            self.problem(at, str(exc))
             return
         if v is not None and abs(traj.vehicle["l0"] - v.cable.length) > 0.05:
-            out.append(src.problem(at, f"the plan is for a {traj.vehicle['l0']:.2f} m cable; {v.name}'s is "
-                                       f"{v.cable.length:.2f} m"))  # fmt: skip
-        m.plans[id(spec)] = traj
+            self.problem(at, f"the plan is for a {traj.vehicle['l0']:.2f} m cable; {v.name}'s is "
+                             f"{v.cable.length:.2f} m")  # fmt: skip
+        self.mission.plans[id(spec)] = traj
 
+
+def _check(m: Mission) -> list[ConfigProblem]:
+    """Every step against the lab (each checks itself), and no vehicle flown twice by one parallel group."""
+    c = Checker(m)
     for index, kind, s in m.steps:
         i = int(index) - 1
         where = ("steps", i, kind)
-        if kind == "parallel":
-            seen: dict[str, int] = {}
-            raw = m.head.steps[i]["parallel"]
-            for j, (sub_kind, sub) in enumerate(s.steps):
-                at = where + ((j, sub_kind) if isinstance(raw, list) else ("steps", j, sub_kind))
-                one(at, sub_kind, sub)
-                for n in _vehicles_of(sub_kind, sub, list(vehicles)):
-                    if n in seen:
-                        out.append(
-                            src.problem(at, f"{n} is already flown by step {seen[n] + 1} of this parallel group")
-                        )
-                    seen[n] = j
-        else:
-            one(where, kind, s)
-    return out
+        if kind != "parallel":
+            s.check(c, where)
+            continue
+        seen: dict[str, int] = {}
+        raw = m.head.steps[i]["parallel"]
+        for j, (sub_kind, sub) in enumerate(s.steps):
+            at = where + ((j, sub_kind) if isinstance(raw, list) else ("steps", j, sub_kind))
+            sub.check(c, at)
+            for n in sub.flown(list(c.vehicles)):
+                if n in seen:
+                    c.problem(at, f"{n} is already flown by step {seen[n] + 1} of this parallel group")
+                seen[n] = j
+    return c.problems
 
 
 def load_plan(spec: PlannedPath, base: Path, src: config_source.ConfigSource, at: tuple):
@@ -543,47 +652,6 @@ def _path_words(path: Path_) -> str:
     return f"a {path.kind}"
 
 
-def _vehicles_of(kind: str, s: StepBase, all_vehicles: list[str]) -> list[str]:
-    if kind in ("goto", "track", "grasp", "params"):
-        return [s.vehicle]
-    if kind in ("lift", "carry", "place"):
-        return list(s.by)
-    if kind in ("takeoff", "land"):
-        return list(s.vehicles or all_vehicles)
-    if kind == "release":
-        return list(s.vehicles)
-    return []
-
-
-def step_label(kind: str, s) -> str:
-    """What a step does, in a few words, for progress lines."""
-    if getattr(s, "label", None):
-        return s.label
-    if kind == "takeoff":
-        return f"take off by {s.height:g} m" + (f" ({', '.join(s.vehicles)})" if s.vehicles else "")
-    if kind == "goto":
-        where = s.position if s.position is not None else f"+{list(s.offset)}"
-        return f"{s.vehicle} {s.point} to {list(where) if s.position is not None else where}"
-    if kind == "track":
-        return f"{s.vehicle} {s.point} tracks {_path_words(s.path)}"
-    if kind == "grasp":
-        return f"{s.vehicle} grasps {s.target}"
-    if kind == "lift":
-        return f"lift {s.payload} by {s.height:g} m ({', '.join(s.by)})"
-    if kind == "carry":
-        return f"carry {s.payload} along {_path_words(s.path)} ({', '.join(s.by)})"
-    if kind == "place":
-        return f"place {s.payload} ({', '.join(s.by)})"
-    if kind == "release":
-        return f"release ({', '.join(s.vehicles)})"
-    if kind == "land":
-        return "land" + (f" ({', '.join(s.vehicles)})" if s.vehicles else "")
-    if kind == "wait":
-        return f"wait {s.seconds:g} s"
-    if kind == "disturb":
-        return f"disturb: {s.fault}" + (f" on {s.target}" if s.target else "")
-    if kind == "params":
-        return f"{s.vehicle}: set {', '.join(f'{k}={v:g}' for k, v in s.set.items())}"
-    if kind == "parallel":
-        return " ‖ ".join(step_label(k, sub) for k, sub in s.steps)
-    return kind
+def step_label(s: StepBase | Parallel) -> str:
+    """What a step does, in a few words, for progress lines: its ``label`` if it has one."""
+    return s.label or s.describe()

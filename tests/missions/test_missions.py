@@ -76,7 +76,7 @@ def test_triangle_cbf_flown_in_process_without_a_socket_is_the_process_run_byte_
     def no_socket(*_args, **_kwargs):
         raise AssertionError("the in-process lab opened a socket")
 
-    monkeypatch.setattr(socket, "socket", no_socket)
+    monkeypatch.setattr(socket.socket, "__init__", no_socket)
     code, in_process = run_mission(MISSIONS / "triangle_cbf.yaml", tmp_path / "in_process", quiet=True,
                                    in_process=True)  # fmt: skip
     monkeypatch.undo()
