@@ -24,6 +24,7 @@ taken at the start of the next tick, as the zenoh query is in lockstep. Nothing 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import queue
@@ -173,13 +174,23 @@ class _FaultAnswer:
         return (bool(ok), str(message)) if self._clock.last >= start else None
 
 
-def quiet_logs(path: Path) -> logging.Handler:
-    """The world's and the firmwares' log lines into ``path`` (the processes' logs), not onto the terminal."""
+@contextlib.contextmanager
+def logs_into(path: Path):
+    """While in this context, the world's and the firmwares' log lines go into ``path`` (what their processes'
+    logs would hold), not onto the terminal; the loggers are as they were afterwards."""
     handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
-    for name in ("fleet.world", "vehicle_fw"):
-        logger = logging.getLogger(name)
-        logger.addHandler(handler)
-        logger.setLevel(logging.INFO)
-        logger.propagate = False
-    return handler
+    loggers = [logging.getLogger(name) for name in ("fleet.world", "vehicle_fw")]
+    saved = [(lg.level, lg.propagate) for lg in loggers]
+    for lg in loggers:
+        lg.addHandler(handler)
+        lg.setLevel(logging.INFO)
+        lg.propagate = False
+    try:
+        yield
+    finally:
+        for lg, (level, propagate) in zip(loggers, saved, strict=True):
+            lg.removeHandler(handler)
+            lg.setLevel(level)
+            lg.propagate = propagate
+        handler.close()

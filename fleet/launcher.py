@@ -97,6 +97,10 @@ def ports_needed(cfg: FleetConfig, offset: int) -> dict[str, int]:
 
 def _free(port: int, kind: int) -> bool:
     with socket.socket(socket.AF_INET, kind) as s:
+        if kind == socket.SOCK_STREAM:
+            # As a listener binds (zenoh's does): a port whose last connection is in TIME_WAIT is free to listen
+            # on, one with a live listener is not. A world that stops on its own closes first and leaves one.
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError:

@@ -116,9 +116,8 @@ def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, con
     """The same run directory as a process run, from one process (fleet.in_process): the resolved fleet, the
     mission flown by `groundstation run`'s code on the in-process lab's edges, the truth log, the record."""
     import contextlib
-    import logging
 
-    from fleet.in_process import InProcessLab, quiet_logs
+    from fleet.in_process import InProcessLab, logs_into
     from groundstation import cli as gs_cli
     from groundstation.missions import schema
     from interfaces import lab as gs_lab
@@ -133,17 +132,17 @@ def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, con
     mission = schema.rebind(mission, gs_lab.load(run_dir / "fleet.json"))
     if controller is not None:
         mission = schema.with_payload_controller(mission, controller)
-    handler = quiet_logs(run_dir / "lab.log")
     truth = run_dir / "truth.bin"
-    try:
-        lab = InProcessLab(cfg, run_dir, truth)
+    with logs_into(run_dir / "lab.log"):
+        try:
+            lab = InProcessLab(cfg, run_dir, truth)
+        except Exception as exc:  # a model MuJoCo refuses, a firmware parameter out of range, …
+            emit({"event": "start_failed", "text": f"fleet run: the in-process lab would not start: "
+                  f"{type(exc).__name__}: {exc}"})  # fmt: skip
+            return EXIT_INFRA, run_dir
         with (run_dir / "groundstation.log").open("w") as log, contextlib.redirect_stdout(_Tee(log, quiet)):
-            return gs_cli.fly(mission, run_dir, as_json, truth, lambda lab_, o: lab.edges(lab_, o.link),
-                              lab.finish), run_dir  # fmt: skip
-    finally:
-        for name in ("fleet.world", "vehicle_fw"):
-            logging.getLogger(name).removeHandler(handler)
-        handler.close()
+            code = gs_cli.fly(mission, run_dir, as_json, truth, lambda lab_, o: lab.edges(lab_, o.link), lab.finish)
+    return code, run_dir
 
 
 class _Tee:

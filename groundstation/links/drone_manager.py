@@ -1,9 +1,10 @@
 """One MAVLink drone manager per vehicle (dissertation §6.6 "Ground Station"; architecture.md §5).
 
-A drone manager owns one UDP socket (bound to the vehicle's API port, sending to the vehicle's address), decodes
-the vehicle's telemetry, and runs the ground station's side of the protocol as *operations*: small state machines
-that the 200 Hz loop advances once per tick with the tick's time, so retries and timeouts are in the clock's time
-(simulated time in lockstep) and a lockstep run is reproducible.
+A drone manager owns one datagram port (a UDP socket bound to the vehicle's API port, or the in-process lab's
+memory port; interfaces.datagram) and sends to the vehicle's address. It decodes the vehicle's telemetry and runs
+the ground station's side of the protocol as *operations*: small state machines that the 200 Hz loop advances once
+per tick with the tick's time, so retries and timeouts are in the clock's time (simulated time in lockstep) and a
+lockstep run is reproducible.
 
 Operations (each returns an :class:`Operation` whose ``done``/``error`` say how it ended):
     connect      wait for the autopilot's HEARTBEAT

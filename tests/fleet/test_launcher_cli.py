@@ -265,6 +265,26 @@ def test_a_port_clash_is_reported_before_anything_starts(tmp_path):
     assert runs.all_runs(tmp_path / "runs") == []
 
 
+def test_a_tcp_port_whose_last_connection_waits_in_time_wait_is_free_but_a_listening_one_is_not():
+    # A world that stops on its own (fleet run) closes its zenoh connections first, which leaves its port in
+    # TIME_WAIT for a minute; the next run's listener can bind it (SO_REUSEADDR), so the check must not refuse it.
+    from fleet.launcher import _free
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    listener.bind(("127.0.0.1", 0))
+    listener.listen()
+    port = listener.getsockname()[1]
+    client = socket.create_connection(("127.0.0.1", port))
+    accepted, _ = listener.accept()
+    assert not _free(port, socket.SOCK_STREAM)  # listening
+    accepted.close()  # the server side closes first: TIME_WAIT on its port
+    time.sleep(0.05)
+    client.close()
+    listener.close()
+    assert _free(port, socket.SOCK_STREAM)
+
+
 def test_a_start_timeout_names_the_process_and_shows_its_log(tmp_path):
     res = fleet(tmp_path, "up", str(FLEETS / "solo_cube.yaml"), "--timeout", "0.01")
     assert res.returncode == 3
