@@ -21,21 +21,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FLEET = str(Path(sys.executable).with_name("fleet"))
 
-# Layers of the in-process tick, by the file their functions live in (cProfile's own time, summed).
-LAYERS = {
-    "world physics (MuJoCo, rotors, cables, IMU)": ("fleet/physics.py", "mujoco"),
-    "world loop, HIL codec, mocap, truth": ("fleet/world.py", "fleet/hil.py", "fleet/mocap.py", "interfaces/wire.py"),
-    "firmware (node, compiled step, MAVLink endpoint)": ("vehicle_fw/",),
-    "in-memory links": ("interfaces/datagram.py",),
-    "ground station (engine, control, CBF-QP, links)": (
-        "groundstation/engine.py",
-        "groundstation/control",
-        "groundstation/links",
-        "groundstation/vehicle.py",
-        "groundstation/estimation",
-        "osqp",
-    ),
-    "mission runner and recording (MCAP, JSON)": ("groundstation/missions", "json/", "mcap"),
+# Where an in-process run's time goes: cumulative time of entry points (file suffix, function), so what a layer
+# calls (MuJoCo, numpy, compiled kernels) counts for it.
+ENTRIES = {
+    "whole run": ("fleet/mission_run.py", "run_mission"),
+    "world tick (steps, HIL, mocap, truth; firmwares included)": ("fleet/world.py", "run_tick"),
+    "  physics step (MuJoCo, rotors, magnets, welds)": ("fleet/physics.py", "step"),
+    "  IMU sample": ("fleet/physics.py", "imu"),
+    "  firmware steps (node, compiled step, MAVLink endpoint)": ("vehicle_fw/node.py", "drain_hil"),
+    "ground-station tick (incl. the world tick it asks for)": ("groundstation/engine.py", "step"),
+    "  commands (controllers, centralized carry)": ("groundstation/engine.py", "_commands"),
+    "  CBF-QP filter": ("groundstation/engine.py", "_filter"),
+    "recording (MCAP messages)": ("groundstation/missions/recording.py", "write"),
+    "plots": ("groundstation/missions/plots.py", "write_plots"),
 }
 
 
@@ -52,20 +50,14 @@ def profile(mission: str, runs: Path) -> None:
     prof = cProfile.Profile()
     prof.runcall(run_mission, ROOT / "missions" / f"{mission}.yaml", runs, quiet=True, in_process=True)
     stats = pstats.Stats(prof)
-    totals = dict.fromkeys(LAYERS, 0.0)
-    other = 0.0
-    for (file, _line, _name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
-        for layer, keys in LAYERS.items():
-            if any(k in file for k in keys):
-                totals[layer] += tottime
-                break
-        else:
-            other += tottime
-    whole = sum(totals.values()) + other
-    print(f"\n{mission} in process, cProfile own time by layer (profiling slows it ~1.8×; shares are what count):")
-    for layer, t in sorted(totals.items(), key=lambda kv: -kv[1]):
-        print(f"  {layer:52s} {t:6.1f} s  {100 * t / whole:4.1f} %")
-    print(f"  {'everything else (numpy, Python builtins, plots)':52s} {other:6.1f} s  {100 * other / whole:4.1f} %")
+    cumulative = {}
+    for label, (suffix, name) in ENTRIES.items():
+        cumulative[label] = sum(ct for (file, _line, fn), (_cc, _nc, _tt, ct, _callers) in stats.stats.items()
+                                if fn == name and file.endswith(suffix))  # fmt: skip
+    whole = cumulative["whole run"]
+    print(f"\n{mission} in process, cProfile cumulative time (profiling slows it down; shares are what count):")
+    for label, t in cumulative.items():
+        print(f"  {label:60s} {t:6.1f} s  {100 * t / whole:5.1f} %")
 
 
 def main() -> None:

@@ -45,7 +45,7 @@ from interfaces.lab import Lab
 from vehicle_fw.node import FirmwareNode
 from vehicle_fw.params import ParameterStore, load_file
 
-LOOPBACK = "127.0.0.1"  # every address of the in-process lab: one machine, one network
+LOOPBACK = "127.0.0.1"  # the in-process lab's addresses but the vehicles' own: one machine, one network
 PRE_SYNC_TIME = 1.0  # s: a firmware process serves its MAVLink side once on its own clock before the world's first step
 
 
@@ -76,7 +76,7 @@ class InProcessLab:
         overrides = load_file(params_file)
         overrides.setdefault("MAV_SYS_ID", p["sysid"])
         params = ParameterStore(overrides, run_dir / f"{v.name}.params.live.yaml")
-        mav = self.net.bind((LOOPBACK, p["mav_port"]))
+        mav = self.net.bind((p["host"], p["mav_port"]))  # where a ground station sends (the lab's vehicle host)
         node: FirmwareNode | None = None
         hil = self.net.bind((LOOPBACK, 0), handler=lambda: node.drain_hil())
         peers = [(LOOPBACK, p["api_port"]), (LOOPBACK, p["gcs_port"])]
