@@ -89,6 +89,9 @@ class LoopStats:
 
 
 class FirmwareNode:
+    """One firmware and its two links: it handles every datagram it is given (the module docstring says in what
+    order); whoever owns it decides when (a process loop, or the in-process lab's delivery handler)."""
+
     def __init__(
         self,
         params: ParameterStore,
