@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from interfaces import scheduling
-from vehicle_fw.node import FirmwareNode
+from vehicle_fw.node import FirmwareNode, HilClock
 from vehicle_fw.params import ParameterStore
 
 log = logging.getLogger("vehicle_fw")
@@ -42,24 +42,25 @@ class Ports:
     world: tuple[str, int]  # the world's HIL socket for this vehicle
 
 
-class FirmwareClock:
+class FirmwareClock(HilClock):
+    """The node's HIL clock, free-running on the wall clock from its last value (from 0 before the first) while the
+    world is silent, so the MAVLink side keeps its rates and heartbeats."""
+
     def __init__(self) -> None:
-        self._hil_time: float | None = None
+        super().__init__()
         self._wall_at_last = time.monotonic()
-        self._base = 0.0
 
     def on_hil(self, t: float) -> None:
-        self._hil_time = t
+        super().on_hil(t)
         self._wall_at_last = time.monotonic()
 
     def hil_silent(self) -> bool:
         return self._hil_time is None or time.monotonic() - self._wall_at_last > WORLD_SILENCE
 
     def now(self) -> float:
-        if self._hil_time is not None and not self.hil_silent():
+        if not self.hil_silent():
             return self._hil_time
-        start = self._hil_time if self._hil_time is not None else self._base
-        return start + (time.monotonic() - self._wall_at_last)
+        return super().now() + (time.monotonic() - self._wall_at_last)
 
 
 class FirmwareProcess(FirmwareNode):
