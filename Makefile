@@ -48,6 +48,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_payload_control.py
 	$(PY) benchmarks/bench_planner.py
 	$(PY) benchmarks/planner.py --trials 5 --counts 1,4,8,12
+	$(PY) benchmarks/bench_floors.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
