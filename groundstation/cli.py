@@ -51,6 +51,7 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
     from groundstation.missions.recording import Recorder
     from groundstation.missions.runlog import Outcome
     from groundstation.missions.runner import MissionRunner
+    from groundstation.missions.truth_judge import TruthPositions
 
     def say(text: str) -> None:
         print(json.dumps({"event": "progress", "text": text}) if as_json else text, flush=True)
@@ -86,10 +87,12 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
         gs.close()
     if after_close is not None:
         after_close()
+    truth = None
     if truth_log is not None:
-        _add_truth(recorder, truth_log, say)
+        recorded = _add_truth(recorder, truth_log, say)
+        truth = TruthPositions.load(recorded) if recorded is not None else None
     recorder.close()
-    result = summary.build(runner)
+    result = summary.build(runner, truth)
     result["exit_code"] = code
     (run_dir / "summary.json").write_text(json.dumps(result, indent=1))
     result["plots"] = [p.name for p in plots.write_plots(runner.log, run_dir)]
@@ -104,10 +107,10 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
 TRUTH_WAIT = 20.0  # s of wall time for the world to finish its truth log once the ground station has left
 
 
-def _add_truth(recorder, truth_log: Path, say) -> None:
-    """The world's truth log into the recording. The world writes it aside (``FILE.partial``) and renames it when it
-    stops, which a world run with ``--stop-with-gs`` does just after this ground station left; a log still partial
-    after TRUTH_WAIT is added as it is, with a warning."""
+def _add_truth(recorder, truth_log: Path, say) -> Path | None:
+    """The world's truth log into the recording; the file recorded (None if there is none). The world writes it
+    aside (``FILE.partial``) and renames it when it stops, which a world run with ``--stop-with-gs`` does just after
+    this ground station left; a log still partial after TRUTH_WAIT is added as it is, with a warning."""
     import time
 
     aside = truth_log.with_name(truth_log.name + ".partial")
@@ -116,10 +119,13 @@ def _add_truth(recorder, truth_log: Path, say) -> None:
         time.sleep(0.05)
     if truth_log.exists():
         recorder.add_truth_log(truth_log)
-    elif aside.exists():
+        return truth_log
+    if aside.exists():
         say(f"groundstation: the world's truth log is still being written after {TRUTH_WAIT:g} s; recording what "
             f"it holds ({aside})")  # fmt: skip
         recorder.add_truth_log(aside)
+        return aside
+    return None
 
 
 def cmd_plan(args) -> int:

@@ -169,7 +169,7 @@ class World(LabModel):
 
 class Zenoh(LabModel):
     endpoint: str = f"tcp/127.0.0.1:{port_rules.ZENOH_BASE_PORT}"
-    prefix: str = Field(default="skyhook/default", pattern=r"^[A-Za-z0-9_\-/]+$")
+    prefix: str = Field(default="skyhook/default", pattern=r"^[A-Za-z0-9_.\-/]+$")
 
 
 class Lab(LabModel):

@@ -49,6 +49,7 @@ class RunLog:
     payload: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, payload centre (mocap); NaN if unseen
     payload_error: list[float] = field(default_factory=list)  # m, ‖payload − reference‖ while carried, else NaN
     position_error: dict[str, list[float]] = field(default_factory=dict)  # m, ‖controlled point − reference‖
+    x_ref: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, the controlled point's reference; NaN idle
     l1_theta: dict[str, list[np.ndarray]] = field(default_factory=dict)  # N·m, firmware L1 estimate; NaN if none
     steps: list[StepRecord] = field(default_factory=list)
     events: list[tuple[float, str, str | None, str]] = field(default_factory=list)  # (t, kind, vehicle, message)
@@ -59,6 +60,7 @@ class RunLog:
             self.x_A.setdefault(n, [])
             self.x_L.setdefault(n, [])
             self.position_error.setdefault(n, [])
+            self.x_ref.setdefault(n, [])
             self.l1_theta.setdefault(n, [])
         for p in self.payloads:
             self.payload.setdefault(p, [])

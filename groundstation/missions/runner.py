@@ -192,6 +192,7 @@ class MissionRunner:
             log.x_A[n].append(s.x_A.copy() if s is not None else nan3)
             log.x_L[n].append(s.x_L.copy() if s is not None else nan3)
             log.position_error[n].append(float(np.linalg.norm(v.error)) if v.task != Task.IDLE else math.nan)
+            log.x_ref[n].append(v.x_ref.copy() if v.task != Task.IDLE else nan3)
             theta = v.manager.telemetry.l1_theta
             log.l1_theta[n].append(np.array(theta, float) if theta is not None else nan3)
             if self.recorder is not None and s is not None:

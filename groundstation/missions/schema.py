@@ -1,7 +1,9 @@
 """Mission files: YAML → a validated :class:`Mission`, or every problem with file, line and path (architecture.md §8).
 
 A mission names its fleet (a fleet file, relative to the mission, or the fleet inline), the controllers, the safety
-settings and an ordered list of steps. Each step is a one-key mapping, ``- <kind>: {fields}``:
+settings, optionally what the ground station knows of a vehicle beyond its fleet file (``model: {q1:
+{carried_mass: 0.2}}``: a weight strapped on and weighed, whose place it does not know) and an ordered list of
+steps. Each step is a one-key mapping, ``- <kind>: {fields}``:
 
     takeoff   {vehicles?, height, duration}               climb by ``height`` [m] along a (6.30) spline
     goto      {vehicle, position | offset, point, speed}  π_Q (point: quadrotor) or the payload law (point: gripper)
@@ -426,6 +428,14 @@ class Safety(_Strict):
     geofence: Geofence = Geofence()
 
 
+class VehicleModel(_Strict):
+    """What the ground station knows of one vehicle beyond the fleet file."""
+
+    # kg added to the airframe's mass in the ground station's model: a weight strapped on and weighed; where it sits
+    # (its moment, the inertia it adds) stays unknown, for the autopilot's L1 to take up (Table 3.2)
+    carried_mass: Annotated[float, Field(ge=0)] = 0.0
+
+
 class MissionHead(_Strict):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
     description: str = ""
@@ -434,12 +444,14 @@ class MissionHead(_Strict):
     clock: Literal["lockstep", "realtime"] | None = None
     controllers: Controllers = Controllers()
     safety: Safety = Safety()
+    model: dict[str, VehicleModel] = {}
     steps: list[Any] = Field(min_length=1)
 
 
 class Mission:
     """A validated mission: its head, its steps as (index, kind, model) or (index, "parallel", Parallel) and the lab
-    it flies (the ground station's view of the fleet)."""
+    it flies: ``lab_file`` as the fleet file describes it, ``lab`` the ground station's view of it (the file with
+    the mission's ``model`` applied)."""
 
     def __init__(
         self, head: MissionHead, steps: list, lab: gs_lab.Lab, fleet_path: Path | None, source: ConfigSource,
@@ -447,7 +459,8 @@ class Mission:
     ):  # fmt: skip
         self.head = head
         self.steps = steps
-        self.lab = lab
+        self.lab_file = lab
+        self.lab = believed(lab, head.model)
         self.fleet_path = fleet_path  # the fleet file, or None when inline
         self.source = source
         self.plans = plans if plans is not None else {}  # id(PlannedPath) → PlannedTrajectory, loaded by the checks
@@ -493,7 +506,19 @@ def rebind(mission: Mission, lab: gs_lab.Lab) -> Mission:
 def with_payload_controller(mission: Mission, controller: str) -> Mission:
     controllers = mission.head.controllers.model_copy(update={"payload": controller})
     head = mission.head.model_copy(update={"controllers": controllers})
-    return Mission(head, mission.steps, mission.lab, mission.fleet_path, mission.source, mission.plans)
+    return Mission(head, mission.steps, mission.lab_file, mission.fleet_path, mission.source, mission.plans)
+
+
+def believed(lab: gs_lab.Lab | None, model: dict[str, VehicleModel]) -> gs_lab.Lab | None:
+    """The lab as the ground station models it: each vehicle of ``model`` with its carried mass on its airframe."""
+    if lab is None or not model:
+        return lab
+    vehicles = []
+    for v in lab.vehicles:
+        extra = model[v.name].carried_mass if v.name in model else 0.0
+        airframe = v.airframe.model_copy(update={"mass": v.airframe.mass + extra})
+        vehicles.append(v.model_copy(update={"airframe": airframe}))
+    return lab.model_copy(update={"vehicles": vehicles})
 
 
 def _fleet(src: ConfigSource, head: MissionHead, problems: list) -> tuple[gs_lab.Lab | None, Path | None]:
@@ -610,6 +635,10 @@ class Checker:
 def _check(m: Mission) -> list[ConfigProblem]:
     """Every step against the lab (each checks itself), and no vehicle flown twice by one parallel group."""
     c = Checker(m)
+    for name in m.head.model:
+        if name not in c.vehicles:
+            c.problems.append(c.src.problem(("model", name), f"no vehicle {name!r} in the fleet (vehicles: "
+                                            f"{', '.join(c.vehicles)})", key=True))  # fmt: skip
     for index, kind, s in m.steps:
         i = int(index) - 1
         where = ("steps", i, kind)

@@ -3,7 +3,9 @@ compares between runs (architecture.md §8).
 
 ``metrics`` holds everything that depends only on the simulated flight, so two lockstep runs with the same seed
 give the same ``metrics`` (tested); ``loop`` and ``wall_time_s`` / ``real_time_factor`` describe the machine.
-Lengths in metres, times in seconds; tracking errors are measured by the ground station from mocap.
+Lengths in metres, times in seconds. Tracking errors are given twice where the lab is simulated: as the ground
+station measured them (its mocap estimates; ``mean_error_m``) and judged by the world's truth log
+(``truth_mean_error_m``, :mod:`.truth_judge`); a real lab's run has only the first.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from groundstation.missions import truth_judge
 
 
 def _clean(x):
@@ -25,9 +29,11 @@ def _clean(x):
     return x
 
 
-def build(runner) -> dict:
-    """The summary of a finished :class:`~groundstation.missions.runner.MissionRunner`."""
+def build(runner, truth=None) -> dict:
+    """The summary of a finished :class:`~groundstation.missions.runner.MissionRunner`; ``truth`` a
+    :class:`~groundstation.missions.truth_judge.TruthPositions` of the simulated world, if there is one."""
     log, ctx, gs = runner.log, runner.ctx, runner.gs
+    judged = truth_judge.track_errors(log, truth) if truth is not None else {}
     steps = [
         {"index": r.index, "kind": r.kind, "label": r.label, "outcome": r.outcome, "message": r.message,
          "t_start_s": r.t_start, "duration_s": (r.t_end - r.t_start) if r.t_end is not None else None,
@@ -43,7 +49,8 @@ def build(runner) -> dict:
     tracks = [
         {"step": r.index, "label": r.label, "vehicle": r.metrics.get("vehicle"), "point": r.metrics.get("point"),
          "mean_error_m": r.metrics.get("tracking_error_m_mean"), "max_error_m": r.metrics.get("tracking_error_m_max"),
-         "rms_error_m": r.metrics.get("tracking_error_m_rms")}
+         "rms_error_m": r.metrics.get("tracking_error_m_rms"),
+         **{f"truth_{k[:-2]}_error_m": v for k, v in judged.get(r.index, {}).items() if k.endswith("_m")}}
         for r in log.steps if r.kind == "track" and "tracking_error_m_mean" in r.metrics
     ]  # fmt: skip
     attempts = sum(ctx.grasp_attempts.values())
@@ -89,7 +96,10 @@ def table(summary: dict) -> str:
                         if c.get("max_attitude_error_deg") is not None else ""))  # fmt: skip
     for t in m["tracks"]:
         lines.append(f"  track (step {t['step']}, {t['vehicle']} {t['point']}): error mean "
-                     f"{t['mean_error_m'] * 100:.1f} cm, max {t['max_error_m'] * 100:.1f} cm")  # fmt: skip
+                     f"{t['mean_error_m'] * 100:.1f} cm, max {t['max_error_m'] * 100:.1f} cm"
+                     + (f"; by truth mean {t['truth_mean_error_m'] * 100:.1f} cm, "
+                        f"max {t['truth_max_error_m'] * 100:.1f} cm" if t.get("truth_mean_error_m") is not None
+                        else ""))  # fmt: skip
     g = m["grasps"]
     if g["attempts"]:
         lines.append(f"  grasps: {g['successes']} of {g['attempts']} attempts succeeded")

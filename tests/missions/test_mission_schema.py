@@ -97,3 +97,24 @@ def test_fleet_run_reports_the_strict_fleet_schema_too(tmp_path):
 def test_the_shipped_missions_are_valid(name):
     mission = schema.load(MISSIONS / f"{name}.yaml")
     assert mission.steps
+
+
+def test_a_weighed_weight_is_in_the_ground_stations_model_and_not_in_the_fleet_file(tmp_path):
+    f = tmp_path / "weighed.yaml"
+    f.write_text(HEAD.replace("steps:\n", "model:\n  q2: {carried_mass: 0.2}\nsteps:\n") + "  - wait: {seconds: 1}\n")
+    m = schema.load(f)
+    masses = {v.name: v.airframe.mass for v in m.lab.vehicles}
+    file_masses = {v.name: v.airframe.mass for v in m.lab_file.vehicles}
+    assert masses["q2"] == pytest.approx(file_masses["q2"] + 0.2) and masses["q1"] == file_masses["q1"]
+    # choosing another payload law keeps the model applied once
+    other = schema.with_payload_controller(m, "feedforward")
+    assert {v.name: v.airframe.mass for v in other.lab.vehicles} == masses
+
+
+def test_a_model_of_a_vehicle_the_fleet_does_not_have_is_reported_at_its_key(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text(HEAD.replace("steps:\n", "model:\n  q9: {carried_mass: 0.2}\nsteps:\n") + "  - wait: {seconds: 1}\n")
+    with pytest.raises(ConfigError) as err:
+        schema.load(f)
+    (problem,) = err.value.problems
+    assert str(problem).startswith(f"{f}:4:3: model.q9: no vehicle 'q9'"), problem

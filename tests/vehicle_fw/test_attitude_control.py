@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dynamics import so3
+from dynamics import kernels, so3
 from tests.dynamics.strategies import rotations, vectors
 from tests.vehicle_fw import attitude_sim as sim
 from vehicle_fw import attitude_control as ac
@@ -123,7 +123,10 @@ def test_switching_l1_on_in_flight_starts_from_the_true_state():
     np.testing.assert_allclose(
         M_on, ac.geometric_moment(R, W, np.eye(3), np.zeros(3), np.zeros(3), J, gains), atol=1e-12
     )
-    assert np.linalg.norm(M_on - M_off) < 1.0
+    # so the moment jumps by the gain differences alone (reference-model gains vs plain ones), nothing else
+    e_R = kernels.attitude_error(R, np.eye(3))
+    jump = (GAINS.k_R_ref - GAINS.k_R) * np.linalg.norm(e_R) + (GAINS.k_Omega_tilde - GAINS.k_Omega) * np.linalg.norm(W)
+    assert np.linalg.norm(M_on - M_off) <= jump + 1e-12
 
 
 @pytest.mark.parametrize("case", ["I", "II"])

@@ -1,0 +1,72 @@
+"""A flight judged by the world's ground truth: the simulated world's truth log (``sim/truth``, one frame per tick)
+against the references the ground station flew, so a figure does not rest on the ground station's own estimates.
+
+Only a simulated lab has a truth log; a real lab's run has none and its summary says so (no ``truth_*`` figures).
+Positions in metres, world ENU; times are the ground station's (simulated time in lockstep), matched to truth
+frames by their microsecond stamps, which lockstep makes identical.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from groundstation.missions.recording import read_truth_log
+from groundstation.missions.runlog import RunLog
+
+
+@dataclass(frozen=True)
+class TruthPositions:
+    """Body positions [m] of every truth frame, by the frame's time [µs]."""
+
+    time_us: np.ndarray  # (k,) int, increasing
+    positions: dict[str, np.ndarray]  # body name → (k, 3)
+
+    @classmethod
+    def load(cls, path: Path) -> TruthPositions:
+        times, rows = [], {}
+        with open(path, "rb") as f:
+            for frame in read_truth_log(f):
+                times.append(frame["time_us"])
+                for body in frame["bodies"]:
+                    rows.setdefault(body["name"], []).append(body["position"])
+        return cls(np.asarray(times, dtype=np.int64), {n: np.asarray(r, dtype=float) for n, r in rows.items()})
+
+    def at(self, body: str, t: np.ndarray) -> np.ndarray:
+        """Positions (len(t), 3) of ``body`` at the ground-station times t [s]; NaN where no frame has that stamp."""
+        out = np.full((len(t), 3), np.nan)
+        series = self.positions.get(body)
+        if series is None or not len(self.time_us):
+            return out
+        us = np.rint(np.asarray(t) * 1e6).astype(np.int64)
+        k = np.clip(np.searchsorted(self.time_us, us), 0, len(self.time_us) - 1)
+        hit = self.time_us[k] == us
+        out[hit] = series[k[hit]]
+        return out
+
+
+def controlled_body(vehicle: str, point: str) -> str:
+    """The truth body of a track step's controlled point: the quadrotor itself or its gripper."""
+    return vehicle if point == "quadrotor" else f"{vehicle}_gripper"
+
+
+def track_errors(log: RunLog, truth: TruthPositions) -> dict[str, dict]:
+    """Per track step (by index): ‖truth − reference‖ of its controlled point over the step, mean / max / RMS [m]
+    and the number of samples compared."""
+    t = np.asarray(log.t, dtype=float)
+    out = {}
+    for r in log.steps:
+        if r.kind != "track" or "vehicle" not in r.metrics or r.t_end is None:
+            continue
+        name = r.metrics["vehicle"]
+        window = (t >= r.t_start) & (t <= r.t_end)
+        ref = np.array(log.x_ref[name], dtype=float).reshape(-1, 3)[window]
+        actual = truth.at(controlled_body(name, r.metrics.get("point", "quadrotor")), t[window])
+        err = np.linalg.norm(actual - ref, axis=1)
+        err = err[np.isfinite(err)]
+        if err.size:
+            out[r.index] = {"mean_m": float(err.mean()), "max_m": float(err.max()),
+                            "rms_m": float(np.sqrt(np.mean(err**2))), "samples": int(err.size)}  # fmt: skip
+    return out
