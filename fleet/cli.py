@@ -385,7 +385,8 @@ def cmd_run(args) -> int:
     from fleet.mission_run import run_mission
 
     code, _run_dir = run_mission(Path(args.mission), Path(args.runs_root), args.seed, args.clock, args.json,
-                                 args.controller, port_offset=args.port_offset, in_process=args.in_process)  # fmt: skip
+                                 args.controller, port_offset=args.port_offset, in_process=args.in_process,
+                                 overrides=tuple(args.overrides))  # fmt: skip
     return code
 
 
@@ -498,6 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--clock", choices=("lockstep", "realtime"), help="default: the mission's, else lockstep")
     r.add_argument("--port-offset", type=int, help="added to every port (default: the first free block)")
     r.add_argument("--controller", choices=("feedforward", "geopd", "vmpc"), help="override the payload controller")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="set a value of the mission file, e.g. --set safety.cbf=false (repeatable)")  # fmt: skip
     r.add_argument("--json", action="store_true", help="progress and the summary as JSON lines")
     r.add_argument(
         "--in-process",

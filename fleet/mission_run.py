@@ -29,11 +29,11 @@ from interfaces.config_source import ConfigError
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
 
 
-def validate(mission_path: Path):
-    """(mission, fleet config), or raise ConfigError with every problem of both."""
+def validate(mission_path: Path, overrides: tuple[str, ...] = ()):
+    """(mission, fleet config), or raise ConfigError with every problem of both; ``overrides`` are ``--set``s."""
     from groundstation.missions import schema
 
-    mission = schema.load(mission_path)
+    mission = schema.load(mission_path, overrides)
     if mission.fleet_path is not None:
         cfg = fleet_file.load(mission.fleet_path)
     else:
@@ -44,9 +44,10 @@ def validate(mission_path: Path):
 def run_mission(
     mission_path: Path, runs_root: Path, seed: int | None = None, clock: str | None = None, as_json: bool = False,
     controller: str | None = None, quiet: bool = False, port_offset: int | None = None, in_process: bool = False,
+    overrides: tuple[str, ...] = (),
 ) -> tuple[int, Path | None]:  # fmt: skip
     """Fly a mission in a fresh simulated fleet, as processes or in this process (``in_process``, lockstep only);
-    (exit code, run directory)."""
+    (exit code, run directory). ``overrides``: ``KEY=VALUE`` settings of the mission file (``--set``)."""
 
     def emit(obj: dict) -> None:
         if quiet:
@@ -58,7 +59,7 @@ def run_mission(
             print(text + (("\n" + obj["log_tail"]) if obj.get("log_tail") else ""), flush=True)
 
     try:
-        mission, cfg = validate(mission_path)
+        mission, cfg = validate(mission_path, overrides)
     except ConfigError as exc:
         print(f"fleet run: invalid input, nothing started:\n{exc}", file=sys.stderr)
         return EXIT_INVALID, None
@@ -71,7 +72,7 @@ def run_mission(
             print(f"fleet run: --in-process runs in lockstep only (the mission or --clock asks for {clock}); "
                   "nothing started", file=sys.stderr)  # fmt: skip
             return EXIT_INVALID, None
-        return _run_in_process(mission_path, cfg, runs_root, as_json, controller, quiet, emit)
+        return _run_in_process(mission_path, cfg, runs_root, as_json, controller, quiet, emit, overrides)
     try:
         offset = launcher.choose_offset(cfg, port_offset, runs.offsets_in_use(runs_root))
     except launcher.PortClashError as exc:
@@ -92,6 +93,8 @@ def run_mission(
            "--run-dir", str(run_dir), "--truth-log", str(truth)]  # fmt: skip
     if controller is not None:
         cmd += ["--controller", controller]
+    for assignment in overrides:
+        cmd += ["--set", assignment]
     if as_json:
         cmd.append("--json")
     flight: list[_GroundStation] = []
@@ -112,7 +115,7 @@ def run_mission(
 
 
 def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, controller: str | None, quiet: bool,
-                    emit) -> tuple[int, Path]:  # fmt: skip
+                    emit, overrides: tuple[str, ...] = ()) -> tuple[int, Path]:  # fmt: skip
     """The same run directory as a process run, from one process (fleet.in_process): the resolved fleet, the
     mission flown by `groundstation run`'s code on the in-process lab's edges, the truth log, the record."""
     import contextlib
@@ -122,7 +125,7 @@ def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, con
     from groundstation.missions import schema
     from interfaces import lab as gs_lab
 
-    mission = schema.load(mission_path)
+    mission = schema.load(mission_path, overrides)
     run_dir = launcher.new_run_dir(runs_root, mission.name)
     cfg = launcher.resolve(cfg, 0, run_dir.name, "lockstep")
     launcher.write_resolved(cfg, run_dir / "fleet.json")

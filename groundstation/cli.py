@@ -19,6 +19,8 @@ import shutil
 import sys
 from pathlib import Path
 
+import yaml
+
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
 
 
@@ -28,7 +30,7 @@ def cmd_run(args) -> int:
     from interfaces.config_source import ConfigError
 
     try:
-        mission = schema.load(args.mission)
+        mission = schema.load(args.mission, tuple(args.overrides))
         if args.fleet:
             mission = schema.rebind(mission, gs_lab.load(args.fleet))
         if args.controller:
@@ -56,7 +58,12 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
     def say(text: str) -> None:
         print(json.dumps({"event": "progress", "text": text}) if as_json else text, flush=True)
 
-    shutil.copyfile(mission.source.file, run_dir / "mission.yaml")
+    if mission.source.overridden:  # the mission as flown: the file with the --set values, which the header names
+        head = "".join(f"# {flag}\n" for flag in mission.source.overridden.values())
+        text = f"# {mission.source.file} as flown, with\n{head}" + yaml.safe_dump(mission.source.data, sort_keys=False)
+        (run_dir / "mission.yaml").write_text(text)
+    else:
+        shutil.copyfile(mission.source.file, run_dir / "mission.yaml")
     (run_dir / "lab.json").write_text(mission.lab.model_dump_json(indent=1))
     safety = mission.head.safety
     cbf = None
@@ -191,6 +198,14 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="fly a mission against running vehicles")
     run.add_argument("mission", help="mission YAML")
     run.add_argument("--fleet", help="the lab: a fleet file or a `fleet up` run's fleet.json (default: the mission's)")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="overrides",
+        help="set a value of the mission file, e.g. --set safety.cbf=false (repeatable)",
+    )
     run.add_argument("--run-dir", help="where the run's record goes (default: RUNS_ROOT/<timestamp>-<mission>)")
     run.add_argument("--runs-root", default="runs")
     run.add_argument("--truth-log", help="(simulation) the world's truth log, added to the recording afterwards")

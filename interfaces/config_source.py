@@ -1,5 +1,7 @@
 """YAML configuration files (missions, fleet files, planning problems) with the position of every value, so each
-problem is reported as ``file:line:column: path: what was expected``.
+problem is reported as ``file:line:column: path: what was expected``. Values set from the command line
+(``--set safety.cbf=false``, :meth:`ConfigSource.with_overrides`) replace the file's, and a problem in one names
+the flag instead of a line.
 
 The document is read once with PyYAML's composer, which keeps the source marks; the same tree gives the plain data
 (safe types only) and a map from each path (mapping keys and list indices) to its line and column. pydantic
@@ -12,8 +14,9 @@ and the fleet reads fleet files and validates missions before it starts anything
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +35,7 @@ class ConfigProblem:
     message: str
 
     def __str__(self) -> str:
-        where = f"{self.file}:{self.line}:{self.column}"
+        where = f"{self.file}:{self.line}:{self.column}" if self.line else self.file  # line 0: not from a file
         return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
 
 
@@ -52,6 +55,32 @@ class ConfigSource:
     data: Any
     positions: dict[Path_, tuple[int, int]]
     key_positions: dict[Path_, tuple[int, int]]
+    overridden: dict[Path_, str] = field(default_factory=dict)  # path → the ``--set KEY=VALUE`` that set it
+
+    def with_overrides(self, assignments: Iterable[str]) -> ConfigSource:
+        """This document with ``KEY=VALUE`` assignments applied (KEY a dotted path, list indices as numbers,
+        VALUE read as YAML: ``false``, ``0.5``, ``[1, 2]``); a bad assignment is a ConfigError naming it."""
+        data, overridden, problems = copy.deepcopy(self.data), dict(self.overridden), []
+        for text in assignments:
+            key, sep, raw = text.partition("=")
+            flag = f"--set {text}"
+            path = tuple(int(k) if k.isdigit() else k for k in key.strip().split(".")) if key.strip() else ()
+            if not sep or not path or "" in path:
+                problems.append(ConfigProblem(flag, 0, 0, "", "expected KEY=VALUE, KEY a dotted path (safety.cbf)"))
+                continue
+            try:
+                value = yaml.safe_load(raw)
+            except yaml.YAMLError as exc:
+                problems.append(ConfigProblem(flag, 0, 0, "", f"the value is no YAML: {exc}"))
+                continue
+            reason = _assign(data, path, value)
+            if reason:
+                problems.append(ConfigProblem(flag, 0, 0, format_path(path), reason))
+                continue
+            overridden[path] = flag
+        if problems:
+            raise ConfigError(problems)
+        return ConfigSource(self.file, data, self.positions, self.key_positions, overridden)
 
     def locate(self, path: Iterable[str | int], key: bool = False) -> tuple[int, int]:
         """(line, column) of a path, or of its nearest existing ancestor."""
@@ -64,6 +93,9 @@ class ConfigSource:
 
     def problem(self, path: Iterable[str | int], message: str, key: bool = False) -> ConfigProblem:
         path = tuple(path)
+        for i in range(len(path), 0, -1):
+            if path[:i] in self.overridden:
+                return ConfigProblem(self.overridden[path[:i]], 0, 0, format_path(path), message)
         line, col = self.locate(path, key)
         return ConfigProblem(self.file, line, col, format_path(path), message)
 
@@ -86,6 +118,28 @@ class ConfigSource:
                 message += f" (got {_short(err['input'])})"
             problems.append(self.problem(loc, message))
         return problems
+
+
+def _assign(data: Any, path: Path_, value: Any) -> str | None:
+    """Set ``path`` in nested dicts and lists to ``value``, creating mappings on the way; why not, or None."""
+    node = data
+    for i, part in enumerate(path):
+        last = i == len(path) - 1
+        if isinstance(node, dict):
+            if last:
+                node[part] = value
+                return None
+            node = node.setdefault(part, {})
+        elif isinstance(node, list):
+            if not isinstance(part, int) or part >= len(node):
+                return f"no item {part!r} in the list at {format_path(path[:i]) or 'the top'} ({len(node)} items)"
+            if last:
+                node[part] = value
+                return None
+            node = node[part]
+        else:
+            return f"{format_path(path[:i]) or 'the top'} is a value, not a mapping or a list"
+    return None
 
 
 def format_path(path: Iterable[str | int]) -> str:

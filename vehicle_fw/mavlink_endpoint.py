@@ -7,7 +7,9 @@ sent it a packet. Replies go to the sender; SET_MESSAGE_INTERVAL changes the rat
 This is the only place where MAVLink's NED/FRD meets Skyhook's ENU/FLU (``dynamics.frames``). Every inbound packet
 is parsed defensively: garbage, bad CRCs, truncated or unknown messages, commands for another system and NaN or
 non-unit quaternions are counted (SYS_STATUS errors_comm: malformed; errors_count1: rejected setpoints;
-errors_count2: packets ignored, e.g. for another system) and never raise.
+errors_count2: packets ignored, e.g. for another system) and never raise. A handler that raises on a well-formed
+packet is a bug of this firmware, not bad input: it is counted apart (``handler_errors``, SYS_STATUS
+errors_count3, the stats file) and logged with its trace, and the packet is dropped.
 
 Parameters use PX4's bytewise encoding for INT32 (AUTOPILOT_VERSION advertises PARAM_ENCODE_BYTEWISE); a PARAM_SET
 with a C-cast integer (as MAVProxy sends) is recognised and accepted too.
@@ -114,6 +116,7 @@ class MavlinkEndpoint:
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
         self.peers: dict[tuple[str, int], Peer] = {a: Peer(a, True) for a in default_peers}
         self.errors_comm = 0  # malformed or unparseable packets
+        self.handler_errors = 0  # well-formed packets whose handler raised: bugs, logged with their trace
         self.ignored = 0  # well-formed packets for another system or of no interest
         self.rx_messages = 0
         self.load = load  # permille of the step period the control step takes (SYS_STATUS load)
@@ -163,9 +166,9 @@ class MavlinkEndpoint:
         for msg in messages:
             try:
                 self._dispatch(msg, peer)
-            except Exception:
-                self.errors_comm += 1
-                log.warning("error handling %s", msg.get_type(), exc_info=True)
+            except Exception:  # a bug in a handler, not garbage: counted apart so tests and SYS_STATUS see it
+                self.handler_errors += 1
+                log.error("handler of %s raised on a well-formed packet", msg.get_type(), exc_info=True)
 
     def _peer(self, address: tuple[str, int]) -> Peer:
         now = self.clock()
@@ -240,8 +243,9 @@ class MavlinkEndpoint:
         params = tuple(x if math.isfinite(x) else 0.0 for x in params)
         try:
             result = self._command(msg.command, params, peer)
-        except Exception:
-            log.warning("command %d failed", msg.command, exc_info=True)
+        except Exception:  # a bug: the sender still gets its answer
+            self.handler_errors += 1
+            log.error("command %d raised", msg.command, exc_info=True)
             result = Result.FAILED
         ack = self.mav.command_ack_encode(msg.command, int(result), 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
         self._send(ack, peer.address)
@@ -268,8 +272,10 @@ class MavlinkEndpoint:
             return self._set_interval(int(p[0]), p[1], peer)
         if command == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
             msg_id = int(p[0])
+            if not 0 <= msg_id <= 0xFFFF:  # MESSAGE_INTERVAL carries a uint16 message id
+                return Result.DENIED
             interval = peer.intervals.get(msg_id)
-            us = -1 if interval is None else int(interval * 1e6)
+            us = -1 if interval is None else max(-1, min(int(interval * 1e6), 0x7FFFFFFF))
             self._send(self.mav.message_interval_encode(msg_id, us), peer.address)
             return Result.ACCEPTED
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
@@ -548,7 +554,7 @@ class MavlinkEndpoint:
             min(self.errors_comm, 65535),
             min(fw.rejected_setpoints, 65535),
             min(self.ignored, 65535),
-            0,
+            min(self.handler_errors, 65535),
             0,
         )
 
@@ -654,6 +660,8 @@ def mocap_message(fw: Firmware, msg, now: float) -> int:
     stamp = getattr(msg, "time_usec", None)
     if stamp is None:
         stamp = getattr(msg, "usec", 0)
+    if not 0 <= stamp < 1 << 63:  # a uint64 past int64 (the kernel's type) is no time of ours: untrusted, as 0 is
+        stamp = 0
     nan = math.nan
     velocity, in_body = (nan, nan, nan), False
     if mtype == "ODOMETRY":
@@ -661,8 +669,10 @@ def mocap_message(fw: Firmware, msg, now: float) -> int:
         velocity, in_body = (msg.vx, msg.vy, msg.vz), msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD
     elif mtype == "ATT_POS_MOCAP":
         q = msg.q
-    else:  # VISION_POSITION_ESTIMATE
+    elif math.isfinite(msg.roll + msg.pitch + msg.yaw):  # VISION_POSITION_ESTIMATE
         q = so3.to_quat(so3.from_euler_zyx(msg.roll, msg.pitch, msg.yaw))
+    else:  # its attitude unknown: the kernel takes the position alone
+        q = (nan, nan, nan, nan)
     return mk.mocap(fw.state, fw.config, int(stamp), msg.x, msg.y, msg.z, *map(float, q), *velocity, in_body, now)
 
 

@@ -168,6 +168,7 @@ class FirmwareProcess(FirmwareNode):
         summary = self.stats.summary()
         summary.update(
             errors_comm=self.endpoint.errors_comm,
+            handler_errors=self.endpoint.handler_errors,
             hil_errors=self.hil.errors,
             rejected_setpoints=self.firmware.rejected_setpoints,
         )

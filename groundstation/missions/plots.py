@@ -158,6 +158,9 @@ def _pair_distances(log: RunLog, a: dict[str, np.ndarray]) -> Figure | None:
             top = max(top, float(np.nanmax(d)))
     if log.delta is not None:
         ax.axhline(log.delta, color="r", ls="--", label=f"Δ = {log.delta:.2f} m (CBF)")
+    if log.barrier is not None and log.barrier != log.delta:
+        ax.axhline(log.barrier, color="orange", ls=":", label=f"the filter's barrier Δ + margin = {log.barrier:.2f} m")
+        top = max(top, log.barrier)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("distance [m]")
     ax.set_title("Distance between quadrotors")

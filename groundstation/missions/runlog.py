@@ -42,6 +42,7 @@ class RunLog:
     payloads: list[str]
     cable_length: dict[str, float]  # m, per vehicle
     delta: float | None  # m, the CBF's minimum distance (None: CBF off)
+    barrier: float | None = None  # m, where the filter's barrier sits: Δ + the mission's margin (None: CBF off)
     t: list[float] = field(default_factory=list)  # s, sample times
     x_Q: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, quadrotor position (mocap filter)
     x_A: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, the cable's attachment under the quadrotor

@@ -40,6 +40,7 @@ class MissionRunner:
         self.log = RunLog(
             [v.name for v in lab.vehicles], [p.name for p in lab.world.payloads],
             {v.name: v.cable.length for v in lab.vehicles}, cbf.delta if cbf.cbf else None,
+            cbf.delta + cbf.margin if cbf.cbf else None,
         )  # fmt: skip
         self.outcome = Outcome.RUNNING
         self.message = ""

@@ -470,8 +470,10 @@ class Mission:
         return self.head.name
 
 
-def load(path: str | Path) -> Mission:
-    return from_source(config_source.load(path))
+def load(path: str | Path, overrides: tuple[str, ...] = ()) -> Mission:
+    """The mission file at ``path``, with ``KEY=VALUE`` overrides (``safety.cbf=false``) applied before validation."""
+    src = config_source.load(path)
+    return from_source(src.with_overrides(overrides) if overrides else src)
 
 
 def from_source(src: ConfigSource) -> Mission:

@@ -422,17 +422,19 @@ def _carry_along(
 
         t0 = ctx.t
     ctx.payload_reference = (payload, ref)
-    attitude: list[float] = []
+    attitude: list[float] = []  # deg, of the rotations the cables can produce (a plank's roll about its line excluded)
+    attitude_full: list[float] = []  # deg, the whole geodesic angle ‖log(R_dᵀR)‖ on SO(3)
     while ctx.t - t0 < duration:
         yield
         if len(by) > 1:
             if group not in gs.groups:
                 raise StepFailedError(f"the carry of {payload} was interrupted (see the events)")
             attitude.append(group.control.attitude_error_deg)
+            attitude_full.append(group.control.attitude_error_full_deg)
         errors.append(float(np.linalg.norm(track_.position - ref())))
     metrics.update(_stats("payload_error_m", errors), payload=payload, carriers=list(by))
     if attitude:
-        metrics.update(_stats("attitude_error_deg", attitude))
+        metrics.update(_stats("attitude_error_deg", attitude), **_stats("attitude_error_full_deg", attitude_full))
 
 
 def release(ctx: Context, s: schema.Release, metrics: dict) -> Ticks:

@@ -43,7 +43,8 @@ def build(runner, truth=None) -> dict:
     carries = [
         {"step": r.index, "kind": r.kind, "payload": r.metrics.get("payload"), "carriers": r.metrics.get("carriers"),
          "mean_error_m": r.metrics.get("payload_error_m_mean"), "max_error_m": r.metrics.get("payload_error_m_max"),
-         "max_attitude_error_deg": r.metrics.get("attitude_error_deg_max")}
+         "max_attitude_error_deg": r.metrics.get("attitude_error_deg_max"),
+         "max_attitude_error_full_deg": r.metrics.get("attitude_error_full_deg_max")}
         for r in log.steps if r.kind in ("lift", "carry", "place") and "payload_error_m_mean" in r.metrics
     ]  # fmt: skip
     tracks = [
@@ -64,7 +65,9 @@ def build(runner, truth=None) -> dict:
             for n in log.vehicles}},
         "slack_events": dict(runner.slack_events),
         "min_inter_drone_distance_m": log.min_pair_distance() if len(log.vehicles) > 1 else None,
+        "truth_min_inter_drone_distance_m": truth_judge.min_pair_distance(truth, log.vehicles) if truth else None,
         "cbf_delta_m": log.delta,
+        "cbf_barrier_m": log.barrier,
         "events": [{"t_s": t, "kind": k, "vehicle": v, "message": m} for t, k, v, m in log.events],
     }  # fmt: skip
     return _clean({
@@ -92,7 +95,8 @@ def table(summary: dict) -> str:
     for c in m["carries"]:
         lines.append(f"  {c['kind']} {c['payload']} (step {c['step']}): payload error mean "
                      f"{c['mean_error_m'] * 100:.1f} cm, max {c['max_error_m'] * 100:.1f} cm"
-                     + (f", attitude error max {c['max_attitude_error_deg']:.1f}°"
+                     + (f", attitude error max {c['max_attitude_error_deg']:.1f}° of what the cables can turn, "
+                        f"{c['max_attitude_error_full_deg']:.1f}° in all (geodesic)"
                         if c.get("max_attitude_error_deg") is not None else ""))  # fmt: skip
     for t in m["tracks"]:
         lines.append(f"  track (step {t['step']}, {t['vehicle']} {t['point']}): error mean "
@@ -104,8 +108,15 @@ def table(summary: dict) -> str:
     if g["attempts"]:
         lines.append(f"  grasps: {g['successes']} of {g['attempts']} attempts succeeded")
     if m["min_inter_drone_distance_m"] is not None:
-        delta = f" (Δ = {m['cbf_delta_m']:.2f} m)" if m["cbf_delta_m"] else ""
-        lines.append(f"  closest two drones came: {m['min_inter_drone_distance_m']:.2f} m{delta}")
+        closest = m.get("truth_min_inter_drone_distance_m") or m["min_inter_drone_distance_m"]
+        judged = " by truth" if m.get("truth_min_inter_drone_distance_m") else ""
+        text = f"  closest two drones came{judged}: {closest:.3f} m"
+        if m["cbf_delta_m"]:
+            text += f" (Δ = {m['cbf_delta_m']:.2f} m: {_gap(closest, m['cbf_delta_m'])}"
+            if m.get("cbf_barrier_m") and m["cbf_barrier_m"] != m["cbf_delta_m"]:
+                text += f"; the filter's barrier {m['cbf_barrier_m']:.2f} m: {_gap(closest, m['cbf_barrier_m'])}"
+            text += ")"
+        lines.append(text)
     loop = summary["loop"]
     if loop.get("ticks"):
         p50, p99 = loop["compute_us_p50"] / 1000, loop["compute_us_p99"] / 1000
@@ -115,3 +126,8 @@ def table(summary: dict) -> str:
     lines.append(f"  {m['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.1f} s"
                  + (f" ({rtf:.1f}× real time)" if rtf else ""))  # fmt: skip
     return "\n".join(lines)
+
+
+def _gap(distance: float, bound: float) -> str:
+    gap = (distance - bound) * 100
+    return f"{gap:.1f} cm outside" if gap >= 0 else f"{-gap:.1f} cm inside"

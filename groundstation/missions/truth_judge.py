@@ -70,3 +70,15 @@ def track_errors(log: RunLog, truth: TruthPositions) -> dict[str, dict]:
             out[r.index] = {"mean_m": float(err.mean()), "max_m": float(err.max()),
                             "rms_m": float(np.sqrt(np.mean(err**2))), "samples": int(err.size)}  # fmt: skip
     return out
+
+
+def min_pair_distance(truth: TruthPositions, vehicles: list[str]) -> float | None:
+    """Smallest centre distance between two of ``vehicles`` over every truth frame [m]; None with fewer than two."""
+    series = [truth.positions[n] for n in vehicles if n in truth.positions]
+    if len(series) < 2:
+        return None
+    best = np.inf
+    for i in range(len(series)):
+        for j in range(i + 1, len(series)):
+            best = min(best, float(np.min(np.linalg.norm(series[i] - series[j], axis=1))))
+    return best

@@ -4,6 +4,7 @@ log of the simulated world), over several seeds where a comparison is claimed.""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tests.missions.test_missions import MISSIONS, fleet_run
 
@@ -30,3 +31,23 @@ def test_table_3_2_autopilot_l1_takes_up_an_offset_weight_on_the_circle_judged_b
     # measured 0.07 on every seed; the bar is the issue's 0.6
     assert max(ratios) <= 0.6, ratios
     assert np.std(ratios) < 0.05, ratios  # the same result on every seed, not one lucky run
+
+
+def test_fig_6_15_the_cbf_keeps_every_pair_apart_and_without_it_the_push_brings_two_within_delta(tmp_path):
+    """Fig. 6.15: triangle_cbf's mid-carry push toward q2, with the filter and with ``--set safety.cbf=false``
+    (one command each), the closest approach judged by the truth of every tick. Measured (seed 3): 0.665 m with the
+    filter (Δ = 0.60 m, its barrier Δ + margin = 0.70 m), 0.300 m without."""
+    code, _run, on, out = fleet_run(tmp_path / "on", MISSIONS / "triangle_cbf.yaml", "--in-process")
+    assert code == 0, out[-3000:]
+    code, run_off, off, out = fleet_run(tmp_path / "off", MISSIONS / "triangle_cbf.yaml", "--in-process",
+                                        "--set", "safety.cbf=false")  # fmt: skip
+    assert code == 0, out[-3000:]
+    assert "--set safety.cbf=false" in (run_off / "mission.yaml").read_text()  # the run records how it was flown
+    m_on, m_off = on["metrics"], off["metrics"]
+    assert m_on["cbf_delta_m"] == 0.6 and m_on["cbf_barrier_m"] == pytest.approx(0.7)
+    assert m_off["cbf_delta_m"] is None and m_off["cbf_barrier_m"] is None
+    assert m_on["truth_min_inter_drone_distance_m"] > 0.62  # Δ held with 4 cm to spare (measured 6.5 cm)
+    assert m_off["truth_min_inter_drone_distance_m"] < 0.45  # well inside Δ without the filter (measured 0.30 m)
+    # the ground station's own figure is within 1 cm of the truth (measured 0.2 cm)
+    for m in (m_on, m_off):
+        assert abs(m["min_inter_drone_distance_m"] - m["truth_min_inter_drone_distance_m"]) < 0.01, m

@@ -93,6 +93,10 @@ def test_two_drones_grasp_lift_and_carry_the_plank_around_a_square(tmp_path):
     assert square["carriers"] == ["q1", "q2"]
     assert square["mean_error_m"] < 0.08 and square["max_error_m"] < 0.2, square
     assert square["max_attitude_error_deg"] < 5.0, square
+    # The whole attitude error, the roll about the plank's line that no cable force can turn included: measured
+    # 21.2° (the world's truth shows the same 10–17° roll while carried); reported beside the 2-axis figure so a
+    # 20° roll no longer reads as 1°, and held here against growing (margin 4°).
+    assert square["max_attitude_error_deg"] < square["max_attitude_error_full_deg"] < 25.0, square
     assert m["min_inter_drone_distance_m"] > 1.0
 
 

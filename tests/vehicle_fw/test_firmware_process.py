@@ -206,6 +206,7 @@ def test_ten_thousand_random_and_mutated_packets_do_not_crash_it(firmware):
         assert abs(reply.param_value - 0.75) < 1e-6
         status = gcs.wait_for("SYS_STATUS", timeout=3.0)
         assert status.errors_comm > 0  # the garbage was counted
+        assert status.errors_count3 == 0  # and no handler raised on what parsed (a bug, counted apart)
     finally:
         gcs.close()
 
