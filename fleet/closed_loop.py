@@ -6,10 +6,12 @@ benchmarks. It composes the fleet and the ground station, which only a compositi
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from dynamics import so3
 from dynamics.trajectories import Hold, RampedCircle, SinusoidalSpline
 from fleet import fleet_file, launcher
 from groundstation.engine import GroundStation, GroundStationOptions
@@ -47,9 +49,10 @@ def simulated_lab(tmp_path: Path, fleet, name: str, world_args=(), options=None,
 
 
 @contextlib.contextmanager
-def in_process_lab(tmp_path: Path, fleet, name: str, options=None):
+def in_process_lab(tmp_path: Path, fleet, name: str, options=None, believed=None):
     """A shipped fleet file (or a FleetConfig) as an in-process lab (fleet.in_process) and a GroundStation on its
-    edges: (ground station, lab). The world's truth is ``lab.world.physics``; nothing opens a socket."""
+    edges: (ground station, lab). The world's truth is ``lab.world.physics``; nothing opens a socket.
+    ``believed(cfg) -> cfg``: what the ground station is told the lab is (default: the lab itself)."""
     from fleet.in_process import InProcessLab
 
     cfg = fleet_file.load(FLEETS / fleet) if isinstance(fleet, str) else fleet
@@ -57,9 +60,13 @@ def in_process_lab(tmp_path: Path, fleet, name: str, options=None):
     run_dir = tmp_path / name
     run_dir.mkdir(parents=True)
     fleet_file.write_resolved(cfg, run_dir / "fleet.json")
+    view_file = run_dir / "fleet.json"
+    if believed is not None:
+        view_file = run_dir / "believed.json"
+        fleet_file.write_resolved(believed(cfg), view_file)
     lab = InProcessLab(cfg, run_dir)
     o = options or GroundStationOptions()
-    gs_view = gs_lab.load(run_dir / "fleet.json")
+    gs_view = gs_lab.load(view_file)
     gs = GroundStation(gs_view, lab.edges(gs_view, o.link), o, log=lambda _m: None)
     try:
         yield gs, lab
@@ -110,10 +117,21 @@ def grasp(gs: GroundStation, payload: str, plates: dict[str, str], approach: flo
     gs.run_for(1.0)
 
 
-def track_load(tmp_path, controller: str, cable_error: float) -> tuple[float, float]:
-    """One drone of ``solo_cube`` flies its gripper by ``controller``: mean load error [m] over a (6.30) move of 1 m in
-    3 s and over a ramped circle (3.49) of radius 0.5 m. The lab's cable is ``cable_error`` [m] longer than the
-    ground station believes (0.80 m)."""
+@dataclass(frozen=True)
+class LoadTracking:
+    """How one controller tracked the load, judged by the world's truth: mean ‖gripper − reference‖ [m] over the
+    move and over the circle, and how many ticks VMPC fell back to GeoPD (0 for the other laws)."""
+
+    move: float
+    circle: float
+    fallbacks: int
+
+
+def track_load(tmp_path, controller: str, cable_error: float, seed: int = 1) -> LoadTracking:
+    """One drone of ``solo_cube``, in process, flies its gripper by ``controller`` through a (6.30) move of 1 m in
+    3 s and a ramped circle (3.49) of radius 0.5 m; the lab's cable is ``cable_error`` [m] longer than the ground
+    station believes (0.80 m). Each tick's error is the world's gripper position against the reference the ground
+    station flew at that tick."""
 
     def believed(cfg):
         v = cfg.vehicles[0]
@@ -123,24 +141,32 @@ def track_load(tmp_path, controller: str, cable_error: float) -> tuple[float, fl
     cfg = fleet_file.load(FLEETS / "solo_cube.yaml")
     v0 = cfg.vehicles[0]
     real = [v0.model_copy(update={"cable": v0.cable.model_copy(update={"length": 0.8 + cable_error})})]
-    name = f"{controller}-{round(cable_error * 1000)}mm"
-    with simulated_lab(tmp_path, "solo_cube.yaml", name, believed=believed, vehicles=real) as (gs, _run):
+    cfg = cfg.model_copy(update={"vehicles": real, "seed": seed})
+    name = f"{controller}-{round(cable_error * 1000)}mm-seed{seed}"
+    with in_process_lab(tmp_path, cfg, name, believed=believed) as (gs, lab):
         take_off(gs, ["q1"], 1.5)
         v = gs.vehicles["q1"]
+        ph = lab.world.physics
+        gripper = ph.model.body("q1_gripper").id
+        top = gs.lab.vehicles[0].gripper_attachment  # the cable's lower end, which the payload laws control
+
+        def fly(ticks: int) -> float:
+            errors = []
+            for _ in range(ticks):
+                gs.step()  # the world now stands at this tick's time, the reference is this tick's
+                p, q = ph.body_pose(gripper)
+                errors.append(float(np.linalg.norm(p + so3.from_quat(q) @ top - v.x_ref)))
+            return float(np.mean(errors))
+
         gs.run_for(1.0)
         start = v.state.x_L.copy()
         v.track_payload(Hold(start), 0.0, gs.t, controller)
         gs.run_for(2.0)
         end = start + np.array([1.0, 0.0, 0.0])
         v.track_payload(SinusoidalSpline(start, end, 3.0), 5.0, gs.t, controller)
-        move = []
-        for _ in range(1000):
-            gs.step()
-            move.append(np.linalg.norm(v.error))
+        move = fly(1000)
         circle = RampedCircle(center=end - np.array([0.5, 0.0, 0.0]), radius=0.5, a=1.0, c=1.2, t0=5.0)
         v.track_payload(circle, 10.0, gs.t, controller)
-        around = []
-        for _ in range(2000):
-            gs.step()
-            around.append(np.linalg.norm(v.error))
-    return float(np.mean(move)), float(np.mean(around))
+        around = fly(2000)
+        fallbacks = getattr(getattr(v.controller, "payload", None), "fallbacks", 0)
+    return LoadTracking(move, around, int(fallbacks))

@@ -144,7 +144,7 @@ class Mocap(lab.Mocap):
 
 class Fault(Strict):
     at: NonNegative  # s, simulated time
-    kind: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout"]
+    kind: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "late_replies"]
     target: str | None = None  # body or vehicle name
     force: Vec3 | None = None  # N (push), world frame
     duration: NonNegative | None = None  # s (push, mocap_dropout; wind: None = for ever)
@@ -155,6 +155,7 @@ class Fault(Strict):
     motor: Annotated[int, Field(ge=1, le=4)] | None = None  # (motor)
     efficiency: Annotated[float, Field(ge=0, le=1)] | None = None  # (motor): 0 = failed
     bodies: list[str] | None = None  # (mocap_dropout), default all
+    fraction: Annotated[float, Field(ge=0, le=1)] | None = None  # (late_replies) of the steps, drawn per step
 
 
 class World(lab.World):
@@ -306,6 +307,9 @@ def gripper_initial_position(v: Vehicle) -> np.ndarray:
     return attach - np.array([0.0, 0.0, v.cable.length + v.gripper.size[2] / 2])
 
 
+VEHICLE_FAULTS = ("added_mass", "motor", "kill", "late_replies")  # faults whose target is a vehicle, not a body
+
+
 def check_fault(f: Fault, path: tuple, bodies: set[str], vehicles: set[str]) -> list[tuple[tuple, str]]:
     need = {
         "push": ("target", "force", "duration"),
@@ -314,10 +318,11 @@ def check_fault(f: Fault, path: tuple, bodies: set[str], vehicles: set[str]) -> 
         "motor": ("target", "motor", "efficiency"),
         "kill": ("target",),
         "mocap_dropout": ("duration",),
+        "late_replies": ("target", "fraction"),
     }[f.kind]
     out = [((*path, key), f"a {f.kind} fault needs {key!r}") for key in need if getattr(f, key) is None]
     if f.target is not None:
-        pool = vehicles if f.kind in ("added_mass", "motor", "kill") else bodies
+        pool = vehicles if f.kind in VEHICLE_FAULTS else bodies
         if f.target not in pool:
             out.append(((*path, "target"), f"no {'vehicle' if pool is vehicles else 'body'} named {f.target!r}"))
     return out

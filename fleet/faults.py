@@ -7,6 +7,9 @@
     motor          a motor's efficiency (thrust and torque scale; 0 = failed)
     kill           cut a vehicle's motors for good
     mocap_dropout  bodies (all by default) vanish from mocap for a duration
+    late_replies   a ``fraction`` of a vehicle's firmware replies miss their step, drawn per step (for a
+                   ``duration``, default for ever): the world integrates those steps with the vehicle's previous
+                   motor command, as real time does with a reply past its deadline; in lockstep, reproducibly
 
 Runtime requests (zenoh queryables ``sim/fault/<kind>``) carry the same fields as the fleet file's ``faults``
 entries, without ``at`` (they apply at the next step); they are validated the same way.
@@ -20,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pydantic
 
-from fleet.config import Fault, check_fault
+from fleet.config import VEHICLE_FAULTS, Fault, check_fault
 from fleet.mocap import MocapEmulator
 from fleet.physics import Event, LabPhysics
 
@@ -47,6 +50,7 @@ class FaultEngine:
         self.gust_sigma = 0.0
         self.gust = np.zeros(3)
         self.wind_until = math.inf
+        self.late: dict[int, tuple[float, float]] = {}  # vehicle index → (fraction, until [s]) of late_replies
         self._forces_applied = False
         cfg = physics.cfg
         m = physics.model
@@ -123,4 +127,13 @@ class FaultEngine:
             ph.kill(ph.cfg.vehicle_index(f.target))
         elif f.kind == "mocap_dropout":
             self.mocap.block(f.bodies, t + f.duration)
-        return Event(t, "fault", f.target if f.kind in ("added_mass", "motor", "kill") else None, detail)
+        elif f.kind == "late_replies":
+            self.late[ph.cfg.vehicle_index(f.target)] = (f.fraction, t + f.duration if f.duration else math.inf)
+        return Event(t, "fault", f.target if f.kind in VEHICLE_FAULTS else None, detail)
+
+    def late_vehicles(self, t: float) -> list[int]:
+        """The vehicles whose reply misses the step at t (late_replies); one draw per active fault and step."""
+        if not self.late:
+            return []
+        self.late = {i: (p, until) for i, (p, until) in self.late.items() if until > t}
+        return [i for i, (p, _) in self.late.items() if self.rng.random() < p]

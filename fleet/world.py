@@ -133,6 +133,7 @@ class World:
         # each tick: from zenoh's sim/fault queryable, or handed in by the in-process lab.
         self.fault_requests = fault_requests if fault_requests is not None else (bus.fault_requests if bus else None)
         self._vehicle_index = {v.name: i for i, v in enumerate(cfg.vehicles)}
+        self._applied = np.zeros_like(self.hil.commands)  # motor commands the last step was integrated with
         self.truth_names = cfg.body_names()
         self.truth_bodies = np.array([self.physics.model.body(n).id for n in self.truth_names])
         self._truth = wire.TruthEncoder(self.truth_names, [v.name for v in cfg.vehicles])
@@ -374,8 +375,15 @@ class World:
 
     def _integrate(self, commands: np.ndarray, magnets: np.ndarray) -> None:
         """Integrate the step with the commands the firmwares gave for the previous one (one step, 1.25 ms, of
-        actuation latency; the world integrates while the firmwares compute this step's)."""
+        actuation latency; the world integrates while the firmwares compute this step's). A vehicle whose reply a
+        late_replies fault makes miss the step keeps the command applied last (counted as a late step)."""
         ph = self.physics
+        late = self.faults.late_vehicles(ph.time)
+        if late:
+            commands = commands.copy()
+            commands[late] = self._applied[late]
+            self.hil.late_steps[late] += 1
+        self._applied[:] = commands
         ph.set_commands(commands, magnets)
         start = time.perf_counter()
         for ev in ph.step():

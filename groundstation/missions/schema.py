@@ -349,7 +349,7 @@ class Wait(StepBase):
 
 class Disturb(StepBase):
     after: Annotated[float, Field(ge=0)] = 0.0  # s to wait before the fault (in a parallel group: mid-step)
-    fault: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout"]
+    fault: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "late_replies"]
     target: str | None = None
     force: Vec3 | None = None  # N (push)
     duration: Annotated[float, Field(ge=0)] | None = None  # s
@@ -360,6 +360,7 @@ class Disturb(StepBase):
     motor: Annotated[int, Field(ge=1, le=4)] | None = None
     efficiency: Annotated[float, Field(ge=0, le=1)] | None = None
     bodies: list[str] | None = None
+    fraction: Annotated[float, Field(ge=0, le=1)] | None = None  # (late_replies) of the vehicle's steps
 
     def fields(self) -> dict:
         skip = {"timeout", "on_fail", "label", "fault", "after"}

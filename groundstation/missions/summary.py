@@ -33,7 +33,8 @@ def build(runner, truth=None) -> dict:
     """The summary of a finished :class:`~groundstation.missions.runner.MissionRunner`; ``truth`` a
     :class:`~groundstation.missions.truth_judge.TruthPositions` of the simulated world, if there is one."""
     log, ctx, gs = runner.log, runner.ctx, runner.gs
-    judged = truth_judge.track_errors(log, truth) if truth is not None else {}
+    tops = {v.name: v.gripper_attachment for v in runner.mission.lab.vehicles}
+    judged = truth_judge.track_errors(log, truth, tops) if truth is not None else {}
     steps = [
         {"index": r.index, "kind": r.kind, "label": r.label, "outcome": r.outcome, "message": r.message,
          "t_start_s": r.t_start, "duration_s": (r.t_end - r.t_start) if r.t_end is not None else None,

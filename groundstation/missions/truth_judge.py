@@ -13,29 +13,35 @@ from pathlib import Path
 
 import numpy as np
 
+from dynamics import so3
 from groundstation.missions.recording import read_truth_log
 from groundstation.missions.runlog import RunLog
 
 
 @dataclass(frozen=True)
 class TruthPositions:
-    """Body positions [m] of every truth frame, by the frame's time [µs]."""
+    """Body positions [m] and attitudes (quaternions w, x, y, z; world ← body) of every truth frame, by the frame's
+    time [µs]."""
 
     time_us: np.ndarray  # (k,) int, increasing
     positions: dict[str, np.ndarray]  # body name → (k, 3)
+    quaternions: dict[str, np.ndarray]  # body name → (k, 4)
 
     @classmethod
     def load(cls, path: Path) -> TruthPositions:
-        times, rows = [], {}
+        times, rows, quats = [], {}, {}
         with open(path, "rb") as f:
             for frame in read_truth_log(f):
                 times.append(frame["time_us"])
                 for body in frame["bodies"]:
                     rows.setdefault(body["name"], []).append(body["position"])
-        return cls(np.asarray(times, dtype=np.int64), {n: np.asarray(r, dtype=float) for n, r in rows.items()})
+                    quats.setdefault(body["name"], []).append(body["quaternion"])
+        return cls(np.asarray(times, dtype=np.int64), {n: np.asarray(r, dtype=float) for n, r in rows.items()},
+                   {n: np.asarray(q, dtype=float) for n, q in quats.items()})  # fmt: skip
 
-    def at(self, body: str, t: np.ndarray) -> np.ndarray:
-        """Positions (len(t), 3) of ``body`` at the ground-station times t [s]; NaN where no frame has that stamp."""
+    def at(self, body: str, t: np.ndarray, offset: np.ndarray | None = None) -> np.ndarray:
+        """Positions (len(t), 3) of ``body`` — of the point at ``offset`` [m, body frame] on it if given — at the
+        ground-station times t [s]; NaN where no frame has that stamp."""
         out = np.full((len(t), 3), np.nan)
         series = self.positions.get(body)
         if series is None or not len(self.time_us):
@@ -44,17 +50,21 @@ class TruthPositions:
         k = np.clip(np.searchsorted(self.time_us, us), 0, len(self.time_us) - 1)
         hit = self.time_us[k] == us
         out[hit] = series[k[hit]]
+        if offset is not None:
+            for row, j in zip(np.flatnonzero(hit), k[hit], strict=True):
+                out[row] += so3.from_quat(self.quaternions[body][j]) @ offset
         return out
 
 
-def controlled_body(vehicle: str, point: str) -> str:
-    """The truth body of a track step's controlled point: the quadrotor itself or its gripper."""
-    return vehicle if point == "quadrotor" else f"{vehicle}_gripper"
+def controlled_point(vehicle: str, point: str, gripper_top: np.ndarray) -> tuple[str, np.ndarray | None]:
+    """The truth body of a track step's controlled point and the point's offset on it: the quadrotor's centre, or
+    the cable's lower end on the gripper (``gripper_top`` [m], gripper frame), which the payload laws control."""
+    return (vehicle, None) if point == "quadrotor" else (f"{vehicle}_gripper", gripper_top)
 
 
-def track_errors(log: RunLog, truth: TruthPositions) -> dict[str, dict]:
+def track_errors(log: RunLog, truth: TruthPositions, gripper_tops: dict[str, np.ndarray]) -> dict[str, dict]:
     """Per track step (by index): ‖truth − reference‖ of its controlled point over the step, mean / max / RMS [m]
-    and the number of samples compared."""
+    and the number of samples compared; ``gripper_tops``: each vehicle's cable end on its gripper [m]."""
     t = np.asarray(log.t, dtype=float)
     out = {}
     for r in log.steps:
@@ -63,7 +73,8 @@ def track_errors(log: RunLog, truth: TruthPositions) -> dict[str, dict]:
         name = r.metrics["vehicle"]
         window = (t >= r.t_start) & (t <= r.t_end)
         ref = np.array(log.x_ref[name], dtype=float).reshape(-1, 3)[window]
-        actual = truth.at(controlled_body(name, r.metrics.get("point", "quadrotor")), t[window])
+        body, offset = controlled_point(name, r.metrics.get("point", "quadrotor"), gripper_tops[name])
+        actual = truth.at(body, t[window], offset)
         err = np.linalg.norm(actual - ref, axis=1)
         err = err[np.isfinite(err)]
         if err.size:

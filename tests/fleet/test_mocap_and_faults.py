@@ -112,3 +112,20 @@ def test_wind_pushes_the_vehicle_downwind_and_bad_requests_are_refused():
     assert not ok and "nobody" in message
     ok, message = engine.request("push", {"target": "cube"}, ph.time)
     assert not ok and "force" in message
+
+
+def test_late_replies_draw_the_asked_fraction_of_steps_for_their_duration_and_only_for_their_vehicle():
+    ph, engine = _lab()
+    assert engine.request("late_replies", {"target": "q1", "fraction": 0.24, "duration": 2.0}, ph.time)[0]
+    engine.update(ph.time, FIRMWARE_STEP)
+    late = []
+    for k in range(2400):  # 3 s: the fault lasts the first 2
+        late.append(engine.late_vehicles(k * FIRMWARE_STEP))
+    during, after = late[:1600], late[1600:]
+    fraction = sum(1 for x in during if x == [0]) / len(during)
+    assert abs(fraction - 0.24) < 0.04, fraction  # 1600 draws: σ ≈ 1.1 %
+    assert not any(after)
+    ok, message = engine.request("late_replies", {"target": "cube", "fraction": 0.5}, ph.time)
+    assert not ok and "no vehicle named 'cube'" in message
+    ok, message = engine.request("late_replies", {"target": "q1"}, ph.time)
+    assert not ok and "fraction" in message

@@ -13,6 +13,7 @@ from groundstation.missions.truth_judge import TruthPositions, track_errors
 from interfaces.wire import TruthEncoder
 
 BODIES = ["q1", "q1_gripper"]
+TOPS = {"q1": np.array([0.0, 0.0, 0.02])}  # the cable's end on the gripper, gripper frame
 
 
 def write_truth(path, times_us, q1_positions, gripper_offset=(0.0, 0.0, -1.0)) -> None:
@@ -43,20 +44,21 @@ def test_the_error_is_the_truth_against_the_reference_not_the_estimate(tmp_path)
     # the ground station sampled every 4th tick, its reference 3 cm beside where the quadrotor truly was
     t = times[::4] * 1e-6
     ref = [(0.03, 0.0, 1.5)] * len(t)
-    errors = track_errors(run_log(t, ref), TruthPositions.load(tmp_path / "truth.bin"))
+    errors = track_errors(run_log(t, ref), TruthPositions.load(tmp_path / "truth.bin"), TOPS)
     assert errors["3"]["mean_m"] == pytest.approx(0.03) and errors["3"]["max_m"] == pytest.approx(0.03)
     assert errors["3"]["samples"] == len(t)
 
 
-def test_a_gripper_track_is_judged_at_the_gripper_and_only_inside_the_step(tmp_path):
+def test_a_gripper_track_is_judged_at_the_cable_end_on_the_gripper_and_only_inside_the_step(tmp_path):
     times = np.arange(0, 1_000_000, 5_000)
     truth_x = np.column_stack([np.linspace(0, 1, len(times)), np.zeros(len(times)), np.full(len(times), 1.5)])
     write_truth(tmp_path / "truth.bin", times, truth_x)
     t = times * 1e-6
-    gripper = truth_x + np.array([0.0, 0.0, -1.0])
-    ref = gripper + np.array([0.0, 0.02, 0.0])
+    cable_end = truth_x + np.array([0.0, 0.0, -1.0]) + TOPS["q1"]  # the gripper hangs level (identity attitude)
+    ref = cable_end + np.array([0.0, 0.02, 0.0])
     ref[t > 0.5] += np.array([0.0, 1.0, 0.0])  # a reference far off after the step ended does not count
-    errors = track_errors(run_log(t, ref, point="gripper", end=0.5), TruthPositions.load(tmp_path / "truth.bin"))
+    truth = TruthPositions.load(tmp_path / "truth.bin")
+    errors = track_errors(run_log(t, ref, point="gripper", end=0.5), truth, TOPS)
     assert errors["3"]["max_m"] == pytest.approx(0.02)
 
 
@@ -65,5 +67,5 @@ def test_samples_without_a_truth_frame_or_a_reference_are_left_out(tmp_path):
     write_truth(tmp_path / "truth.bin", times, np.tile((0.0, 0.0, 1.0), (len(times), 1)))
     t = np.array([0.0, 0.0025, 0.005, 0.010])  # 2.5 ms is no tick: no truth frame carries that stamp
     ref = [(0.0, 0.0, 1.1), (5.0, 5.0, 5.0), (np.nan, np.nan, np.nan), (0.0, 0.0, 1.1)]
-    errors = track_errors(run_log(t, ref), TruthPositions.load(tmp_path / "truth.bin"))
+    errors = track_errors(run_log(t, ref), TruthPositions.load(tmp_path / "truth.bin"), TOPS)
     assert errors["3"]["samples"] == 2 and errors["3"]["max_m"] == pytest.approx(0.1)
