@@ -7,8 +7,11 @@ study.
 2. Table 5.2: the payload from [0, −2.5, 1] to [0, 2.5, 1] through 1…``--max-obstacles`` random 0.5 m cubes whose
    centres are drawn uniformly so that each lies inside S = [−1.5, 1.5]² × [0, 2]; the payload confined to
    W = [−1.5, 1.5] × [−3, 3] × [0, 2]; Table 5.1 vehicle, 50 nodes, the A* initial guess and the minimum-penetration
-   form (5.20); ``--trials`` per count (default 20). A trial fails when A* finds no corridor or the solve does not
-   succeed. Printed per count: mean, std, min, max of the wall time over the successful trials, and the failures.
+   form (5.20); ``--trials`` per count (default 20). A trial succeeds only when A* finds a corridor, IPOPT
+   succeeds, the penetration slack of (5.20) is zero (≤ 1 µm: IPOPT's bound push) and the exact clearance — the
+   box–box distance of the quadrotor–load cuboid to every cube at 1201 resampled times
+   (groundstation.planning.clearance) — is at least d_min − 1 cm; every other trial is a failure, by its reason.
+   Printed per count: mean, std, min, max of the wall time over the successful trials, and the failures.
    The dissertation's Table 5.2: 5.7 s mean for one obstacle, 342.9 s for twelve with 10 failures.
 
 Run: `.venv/bin/python benchmarks/planner.py [--repeats 10] [--trials 20] [--max-obstacles 12] [--counts 1,4,8]
@@ -25,6 +28,7 @@ import numpy as np
 
 from groundstation.planning import problem_file
 from groundstation.planning.astar import astar_path
+from groundstation.planning.clearance import penetration, plan_clearance
 from groundstation.planning.collocation import solve
 from groundstation.planning.guess import polyline_guess
 from groundstation.planning.problem import (
@@ -41,6 +45,8 @@ ROOT = Path(__file__).resolve().parents[1]
 S_LOWER, S_UPPER = np.array([-1.5, -1.5, 0.0]), np.array([1.5, 1.5, 2.0])
 W_LOWER, W_UPPER = np.array([-1.5, -3.0, 0.0]), np.array([1.5, 3.0, 2.0])
 SIDE = 0.5
+CLEARANCE_TOLERANCE = 0.01  # m below d_min the exact clearance may dip between the nodes (tests/planning)
+PENETRATION_ZERO = 1e-6  # m, what counts as no penetration slack (IPOPT keeps s ≥ 0 off its bound by ~1e-9)
 
 
 SECTION_5_5_ORDER = ["HH", "VO", "HO", "GO", "PT", "QW", "PW", "NW", "SW", "MW"]
@@ -81,7 +87,15 @@ def crowded_trial(n: int, rng) -> tuple[bool, float, str]:
         return False, time.perf_counter() - t0, str(exc)
     result = solve(task, TABLE_5_1, settings=SolverSettings(nodes=50),
                    initial_guess=lambda t, v, nodes, t_f: polyline_guess(t, v, nodes, t_f, points))  # fmt: skip
-    return result.success, time.perf_counter() - t0, result.status
+    elapsed = time.perf_counter() - t0
+    if not result.success:
+        return False, elapsed, result.status
+    slack = penetration(result)
+    if slack > PENETRATION_ZERO:
+        return False, elapsed, "penetrates"
+    if plan_clearance(result, task, TABLE_5_1).distance < task.d_min - CLEARANCE_TOLERANCE:
+        return False, elapsed, "clearance below d_min − 1 cm"
+    return True, elapsed, result.status
 
 
 def table_5_2(trials: int, counts: list[int], seed: int) -> None:

@@ -18,14 +18,7 @@ import math
 import numpy as np
 
 from groundstation.planning.guess import end_position
-from groundstation.planning.problem import PolytopeObstacle, Task, VehicleParams
-
-
-def _box(o: PolytopeObstacle) -> tuple[np.ndarray, np.ndarray] | None:
-    """(lower, upper) if the obstacle is an axis-aligned box in the form PolytopeObstacle.box builds."""
-    if o.A.shape == (6, 3) and np.allclose(o.A, np.vstack([np.eye(3), -np.eye(3)])):
-        return -o.b[3:], o.b[:3]
-    return None
+from groundstation.planning.problem import Task, VehicleParams
 
 
 def hanging_clearance(points: np.ndarray, vehicle: VehicleParams, obstacles) -> np.ndarray:
@@ -33,7 +26,7 @@ def hanging_clearance(points: np.ndarray, vehicle: VehicleParams, obstacles) -> 
     height = vehicle.l0 + vehicle.height_margin
     best = np.full(len(points), np.inf)
     for o in obstacles:
-        box = _box(o)
+        box = o.box_bounds()
         if box is not None:
             lo, hi = box
             dxy = np.linalg.norm(np.maximum(np.maximum(lo[:2] - points[:, :2], points[:, :2] - hi[:2]), 0.0), axis=1)

@@ -168,6 +168,12 @@ class PolytopeObstacle:
         c = np.asarray(center, dtype=float)
         return cls.box(c - 0.5 * side, c + 0.5 * side, name)
 
+    def box_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lower, upper) [m] if this is an axis-aligned box in the form :meth:`box` builds, else None."""
+        if self.A.shape == (6, 3) and np.allclose(self.A, np.vstack([np.eye(3), -np.eye(3)])):
+            return -self.b[3:], self.b[:3]
+        return None
+
 
 @dataclass(frozen=True)
 class NodeGuide:

@@ -13,7 +13,8 @@ obstacles:
   - {name: right, box: {lower: [-0.1, -4.0, 1.5], upper: [0.1, -1.0, 2.5]}}
 cost: {R0: 1.0, R0_schedule: [{from_node: 12, R0: 100.0}, {from_node: 18, R0: 1.0}]}
 workspace: {lower: [-3.0, -3.0, 0.1], upper: [3.0, 3.0, 4.0]}
-# 30 nodes are 0.25 s apart while the cable swings fast: the margin is imposed at 2 points inside every interval
-# and raised to 7.5 cm there, so that the exact clearance on a fine resampling keeps Table 5.1's 5 cm
+# d_min 7.5 cm: Table 5.1's 5 cm and 2.5 cm more for the fast swing. 30 nodes are 0.25 s apart while the cable
+# swings fast, so the margin is imposed at 4 points inside every interval too; the exact clearance on a fine
+# resampling then keeps it within 1 cm (7.42 cm measured; with 2 points it dipped to 5.8 cm)
 d_min: 0.075
-solver: {max_iter: 3000, obstacle_checks_per_interval: 2}
+solver: {max_iter: 3000, obstacle_checks_per_interval: 4}

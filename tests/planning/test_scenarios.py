@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from dynamics.flatness import suspended_payload
 from dynamics.suspended_payload import SuspendedPayloadParams
 from groundstation.planning import problem_file
+from groundstation.planning.clearance import plan_clearance
 from groundstation.planning.collocation import node_residuals
 from groundstation.planning.geometry import OrientedBox, box_box_distance
 from groundstation.planning.problem import D_MIN_TABLE_5_1
@@ -58,7 +59,10 @@ def test_each_shipped_scenario_solves_and_its_plan_checks_out(name, solved):
         boxes = [OrientedBox.axis_aligned(-o.b[3:], o.b[:3]) for o in task.obstacles]
         worst = min(box_box_distance(cuboid(v, s.x_L[0, k], s.q[k], s.l[k]), b) for k in range(ts.size) for b in boxes)
         assert task.d_min >= D_MIN_TABLE_5_1
-        assert worst >= D_MIN_TABLE_5_1 - BETWEEN_POINTS_TOL, f"{name}: {worst:.4f} m from an obstacle"
+        # the clearance each scenario plans with (SW and MW 7.5 cm, the lab's scenarios more), not Table 5.1's 5 cm
+        assert worst >= task.d_min - BETWEEN_POINTS_TOL, f"{name}: {worst:.4f} m from an obstacle (d_min {task.d_min})"
+        # the package's own check measures the same (its cuboid uses the planner's R_QL, this one scipy's)
+        assert plan_clearance(plan, task, v).distance == pytest.approx(worst, abs=2e-3)
     taut = (0.05 * v.m_L * v.g < plan.T) & (plan.l > v.l0 - 1e-6)
     params = SuspendedPayloadParams(m_Q=v.m_Q, m_L=v.m_L, l=v.l0, J=np.diag(v.J), g=v.g)
     ref = suspended_payload(plan.x_L[:, taut], np.zeros((3, int(taut.sum()))), params)
