@@ -66,7 +66,9 @@ def build(runner, truth=None) -> dict:
             for n in log.vehicles}},
         "slack_events": dict(runner.slack_events),
         "min_inter_drone_distance_m": log.min_pair_distance() if len(log.vehicles) > 1 else None,
-        "truth_min_inter_drone_distance_m": truth_judge.min_pair_distance(truth, log.vehicles) if truth else None,
+        "truth_min_inter_drone_distance_m": (
+            truth_judge.min_pair_distance(truth, log.vehicles) if truth is not None else None
+        ),
         "cbf_delta_m": log.delta,
         "cbf_barrier_m": log.barrier,
         "events": [{"t_s": t, "kind": k, "vehicle": v, "message": m} for t, k, v, m in log.events],
