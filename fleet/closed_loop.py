@@ -130,8 +130,8 @@ class LoadTracking:
 def track_load(tmp_path, controller: str, cable_error: float, seed: int = 1) -> LoadTracking:
     """One drone of ``solo_cube``, in process, flies its gripper by ``controller`` through a (6.30) move of 1 m in
     3 s and a ramped circle (3.49) of radius 0.5 m; the lab's cable is ``cable_error`` [m] longer than the ground
-    station believes (0.80 m). Each tick's error is the world's gripper position against the reference the ground
-    station flew at that tick."""
+    station believes (0.80 m). Each tick's error is the world's cable end on the gripper at the tick's time against the
+    reference the ground station flew at that tick."""
 
     def believed(cfg):
         v = cfg.vehicles[0]
@@ -153,8 +153,8 @@ def track_load(tmp_path, controller: str, cable_error: float, seed: int = 1) -> 
         def fly(ticks: int) -> float:
             errors = []
             for _ in range(ticks):
-                gs.step()  # the world now stands at this tick's time, the reference is this tick's
-                p, q = ph.body_pose(gripper)
+                p, q = ph.body_pose(gripper)  # the world at the time of the tick about to run (it steps past it)
+                gs.step()  # that tick: its reference is for that time
                 errors.append(float(np.linalg.norm(p + so3.from_quat(q) @ top - v.x_ref)))
             return float(np.mean(errors))
 

@@ -96,8 +96,8 @@ def test_two_drones_carry_the_plank_with_the_centralized_controller_within_5_deg
         gs.run_until(lambda: group.phase == CarryPhase.CARRYING, 10.0, "taut cables")
         attitude, full, position = [], [], []
         for _ in range(round(8.0 / 0.005)):
+            x, q = ph.body_pose(body)  # the world at the time of the tick about to run (the tick steps past it)
             gs.step()
-            x, q = ph.body_pose(body)
             rot = so3.log(group.control.R_d.T @ so3.from_quat(q))
             axis = group.control.free_axis
             producible = rot - (rot @ axis) * axis if axis is not None else rot
