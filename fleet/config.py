@@ -18,13 +18,13 @@ Loading from YAML with file/line positions is :func:`fleet.fleet_file.load`.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from dynamics.quadrotor import GRAVITY
-from interfaces import lab
+from interfaces import faults, lab
 from interfaces.firmware_params import SPEC_BY_NAME
 
 Vec3 = tuple[float, float, float]
@@ -142,20 +142,11 @@ class Mocap(lab.Mocap):
     tracked: list[str] | None = None  # body names; default: every vehicle, gripper and payload
 
 
-class Fault(Strict):
+class Fault(faults.FaultFields):
+    """A fault the fleet file schedules (:mod:`interfaces.faults`), at a simulated time."""
+
     at: NonNegative  # s, simulated time
-    kind: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "late_replies"]
-    target: str | None = None  # body or vehicle name
-    force: Vec3 | None = None  # N (push), world frame
-    duration: NonNegative | None = None  # s (push, mocap_dropout; wind: None = for ever)
-    velocity: Vec3 | None = None  # m/s (wind, steady part)
-    gust: NonNegative | None = None  # m/s (wind, σ of the gusts)
-    mass: Positive | None = None  # kg (added_mass)
-    offset: Vec3 | None = None  # m, body frame (added_mass)
-    motor: Annotated[int, Field(ge=1, le=4)] | None = None  # (motor)
-    efficiency: Annotated[float, Field(ge=0, le=1)] | None = None  # (motor): 0 = failed
-    bodies: list[str] | None = None  # (mocap_dropout), default all
-    fraction: Annotated[float, Field(ge=0, le=1)] | None = None  # (late_replies) of the steps, drawn per step
+    kind: faults.FaultKind
 
 
 class World(lab.World):
@@ -276,7 +267,7 @@ def check(cfg: FleetConfig) -> list[tuple[tuple, str]]:
             problems.append((("world", "mocap", "tracked", k), f"no body named {name!r} (known: {sorted(known)})"))
     vehicles = {v.name for v in cfg.vehicles}
     for k, f in enumerate(cfg.world.faults):
-        problems += check_fault(f, ("world", "faults", k), known, vehicles)
+        problems += faults.fault_problems(f.kind, f, ("world", "faults", k), known, vehicles)
     return problems
 
 
@@ -305,27 +296,6 @@ def gripper_initial_position(v: Vehicle) -> np.ndarray:
         return np.array([xy[0], xy[1], v.gripper.size[2] / 2])
     attach = quad + R @ np.array(v.cable.attachment)
     return attach - np.array([0.0, 0.0, v.cable.length + v.gripper.size[2] / 2])
-
-
-VEHICLE_FAULTS = ("added_mass", "motor", "kill", "late_replies")  # faults whose target is a vehicle, not a body
-
-
-def check_fault(f: Fault, path: tuple, bodies: set[str], vehicles: set[str]) -> list[tuple[tuple, str]]:
-    need = {
-        "push": ("target", "force", "duration"),
-        "wind": ("velocity",),
-        "added_mass": ("target", "mass", "offset"),
-        "motor": ("target", "motor", "efficiency"),
-        "kill": ("target",),
-        "mocap_dropout": ("duration",),
-        "late_replies": ("target", "fraction"),
-    }[f.kind]
-    out = [((*path, key), f"a {f.kind} fault needs {key!r}") for key in need if getattr(f, key) is None]
-    if f.target is not None:
-        pool = vehicles if f.kind in VEHICLE_FAULTS else bodies
-        if f.target not in pool:
-            out.append(((*path, "target"), f"no {'vehicle' if pool is vehicles else 'body'} named {f.target!r}"))
-    return out
 
 
 def _fmt(path: tuple) -> str:

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import pydantic
 
-from fleet.config import VEHICLE_FAULTS, Fault, check_fault
+from fleet.config import Fault
 from fleet.mocap import MocapEmulator
 from fleet.physics import Event, LabPhysics
+from interfaces.faults import VEHICLE_FAULTS, fault_problems
 
 AIR_DENSITY = 1.2  # kg/m³
 DRAG_COEFFICIENT = 1.0
@@ -74,7 +75,7 @@ class FaultEngine:
             fault = Fault.model_validate({**spec, "kind": kind, "at": now})
         except pydantic.ValidationError as exc:
             return False, "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
-        problems = check_fault(fault, (), set(self.body_ids), {v.name for v in self.physics.cfg.vehicles})
+        problems = fault_problems(kind, fault, (), set(self.body_ids), {v.name for v in self.physics.cfg.vehicles})
         if problems:
             return False, "; ".join(msg for _, msg in problems)
         self.pending.append(fault)

@@ -37,7 +37,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from interfaces import config_source
+from interfaces import config_source, faults
 from interfaces import lab as gs_lab
 from interfaces.config_source import ConfigError, ConfigProblem, ConfigSource
 
@@ -347,31 +347,19 @@ class Wait(StepBase):
         return f"wait {self.seconds:g} s"
 
 
-class Disturb(StepBase):
+class Disturb(StepBase, faults.FaultFields):
+    """A fault asked of the world mid-mission (:mod:`interfaces.faults`, the same request as the fleet file's)."""
+
     after: Annotated[float, Field(ge=0)] = 0.0  # s to wait before the fault (in a parallel group: mid-step)
-    fault: Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "late_replies"]
-    target: str | None = None
-    force: Vec3 | None = None  # N (push)
-    duration: Annotated[float, Field(ge=0)] | None = None  # s
-    velocity: Vec3 | None = None  # m/s (wind)
-    gust: Annotated[float, Field(ge=0)] | None = None  # m/s (wind)
-    mass: Positive | None = None  # kg (added_mass)
-    offset: Vec3 | None = None  # m, body (added_mass)
-    motor: Annotated[int, Field(ge=1, le=4)] | None = None
-    efficiency: Annotated[float, Field(ge=0, le=1)] | None = None
-    bodies: list[str] | None = None
-    fraction: Annotated[float, Field(ge=0, le=1)] | None = None  # (late_replies) of the vehicle's steps
+    fault: faults.FaultKind
 
     def fields(self) -> dict:
-        skip = {"timeout", "on_fail", "label", "fault", "after"}
-        return {k: v for k, v in self.model_dump().items() if k not in skip and v is not None}
+        return self.request_fields()
 
     def check(self, c: Checker, where: tuple) -> None:
-        if self.target is None:
-            return
         bodies = set(c.vehicles) | {f"{n}_gripper" for n in c.vehicles} | set(c.payloads)
-        if self.target not in bodies:
-            c.problem((*where, "target"), f"no body {self.target!r} (bodies: {', '.join(sorted(bodies))})")
+        for path, message in faults.fault_problems(self.fault, self, where, bodies, set(c.vehicles)):
+            c.problem(path, message)
 
     def describe(self) -> str:
         return f"disturb: {self.fault}" + (f" on {self.target}" if self.target else "")

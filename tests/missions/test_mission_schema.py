@@ -30,6 +30,10 @@ CASES = {
                           "above the geofence"),
     "gripper left on the ground": ("  - takeoff: {height: 0.5}\n", "0.5", "steps[0].takeoff.height",
                                    "leaves the gripper of q1, q2 on the ground"),
+    "fault without a field its kind needs": ("  - disturb: {fault: push, target: q1, force: [1, 0, 0]}\n", "{",
+                                             "steps[0].disturb.duration", "a push fault needs 'duration'"),
+    "vehicle fault on a body": ("  - disturb: {fault: kill, target: q1_gripper}\n", "q1_gripper",
+                                "steps[0].disturb.target", "no vehicle named 'q1_gripper'"),
 }  # fmt: skip
 
 
