@@ -5,14 +5,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test unit lint bench clean
+.PHONY: run test unit lint bench fidelity clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,dev,ray]'
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -49,6 +49,9 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_planner.py
 	$(PY) benchmarks/planner.py --trials 5 --counts 1,4,8,12
 	$(PY) benchmarks/bench_floors.py
+
+fidelity: $(STAMP)
+	$(PY) benchmarks/fidelity.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -8,6 +8,7 @@
     fleet check FLEET.yaml
     fleet run MISSION.yaml [--seed N] [--clock lockstep|realtime] [--controller C] [--in-process] [--json]
     fleet campaign MISSION.yaml --trials N [--controllers geopd,feedforward] [--seed S] [--jobs J] [--processes]
+                   [--ideal] [--backend local|ray] [--address ADDR]
     fleet world FLEET.yaml|--resolved FILE     the world process alone (the launcher starts it)
     fleet supervise RUN_DIR                    the supervisor of a detached run (started by `fleet up --detach`)
 
@@ -395,7 +396,8 @@ def cmd_campaign(args) -> int:
 
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     return run_campaign(Path(args.mission), Path(args.runs_root), args.trials, controllers, args.seed, args.spread,
-                        args.jobs, args.json, args.processes)  # fmt: skip
+                        args.jobs, args.json, args.processes, args.ideal, args.backend, args.address,
+                        tuple(args.overrides))  # fmt: skip
 
 
 def cmd_world(args) -> int:
@@ -518,6 +520,26 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--jobs", type=int, help="trials at once (default: one per CPU)")
     cp.add_argument("--json", action="store_true")
     cp.add_argument("--processes", action="store_true", help="trials as real processes (default: each in process)")
+    cp.add_argument(
+        "--ideal",
+        action="store_true",
+        help="fly the lab exactly as listed (default: a real lab's imperfections drawn per trial)",
+    )
+    cp.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where trials run: this machine, one per CPU (default), or a Ray cluster (pip install '.[ray]')",
+    )
+    cp.add_argument("--address", help="the Ray cluster to use (default: start a local one for the campaign)")
+    cp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="overrides",
+        help="set a value of the mission for every trial (as for fleet run)",
+    )
     cp.set_defaults(func=cmd_campaign)
 
     w = sub.add_parser("world", help="run the world process (normally started by `fleet up` / `fleet run`)")

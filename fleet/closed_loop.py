@@ -170,3 +170,45 @@ def track_load(tmp_path, controller: str, cable_error: float, seed: int = 1) -> 
         around = fly(2000)
         fallbacks = getattr(getattr(v.controller, "payload", None), "fallbacks", 0)
     return LoadTracking(move, around, int(fallbacks))
+
+
+@dataclass(frozen=True)
+class PlankCarry:
+    """How the centralized controller carried the plank, judged by the world's plank at every tick: the largest
+    attitude error [deg] of the rotations the cables can produce (the roll about the plank's line left out, as the
+    controller is judged), the largest geodesic ‖log(R_dᵀR)‖ [deg], the largest position error [m] and where the
+    plank ended against the goal [m]."""
+
+    attitude_max_deg: float
+    full_attitude_max_deg: float
+    position_max_m: float
+    final_error_m: float
+
+
+def carry_plank(tmp_path) -> PlankCarry:
+    """Fig. 6.13–6.14: two drones grasp the plank of ``two_plank`` by its plates, then carry it up 0.6 m and 0.5 m
+    sideways in one (6.30) segment of 6 s, in process."""
+    from groundstation.engine import CarryPhase
+
+    with in_process_lab(tmp_path, "two_plank.yaml", "plank") as (gs, lab):
+        take_off(gs, ["q1", "q2"], 1.3)
+        grasp(gs, "plank", {"q1": "left", "q2": "right"})
+        plank = gs.intake["plank"]
+        ph = lab.world.physics
+        body = ph.model.body("plank").id
+        x0 = plank.position.copy()
+        goal = x0 + np.array([0.0, -0.5, 0.6])
+        group = gs.carry("plank", ["q1", "q2"], SinusoidalSpline(x0, goal, 6.0), 8.0)
+        gs.run_until(lambda: group.phase == CarryPhase.CARRYING, 10.0, "taut cables")
+        attitude, full, position = [], [], []
+        for _ in range(round(8.0 / 0.005)):
+            x, q = ph.body_pose(body)  # the world at the time of the tick about to run (the tick steps past it)
+            gs.step()
+            rot = so3.log(group.control.R_d.T @ so3.from_quat(q))
+            axis = group.control.free_axis
+            producible = rot - (rot @ axis) * axis if axis is not None else rot
+            attitude.append(float(np.degrees(np.linalg.norm(producible))))
+            full.append(float(np.degrees(np.linalg.norm(rot))))
+            position.append(float(np.linalg.norm(x - group.reference.at(gs.t - group.t0).x)))
+        final = ph.body_pose(body)[0]
+    return PlankCarry(max(attitude), max(full), max(position), float(np.linalg.norm(final - goal)))

@@ -149,6 +149,19 @@ class Fault(faults.FaultFields):
     kind: faults.FaultKind
 
 
+class Imperfections(Strict):
+    """What a real lab has and its ground station does not know (fleet/imperfections.py); σ of each, §6.6-sized."""
+
+    cable_length: NonNegative = 0.02  # m
+    payload_mass: NonNegative = 0.10  # relative
+    gripper_mass: NonNegative = 0.10  # relative
+    airframe_mass: NonNegative = 0.03  # relative
+    rotor_thrust: NonNegative = 0.05  # relative, per rotor
+    mocap_latency: NonNegative = 0.005  # s, added to world.mocap.latency
+    mocap_jitter: NonNegative = 0.002  # s
+    gust: NonNegative = 0.3  # m/s
+
+
 class World(lab.World):
     model_config = STRICT
     ground_friction: Positive = 0.8
@@ -156,6 +169,7 @@ class World(lab.World):
     payloads: list[Payload] = Field(default_factory=list)
     mocap: Mocap = Mocap()
     faults: list[Fault] = Field(default_factory=list)
+    imperfections: Imperfections | None = None  # None: the lab is exactly as listed
 
 
 class Zenoh(lab.Zenoh):

@@ -41,7 +41,12 @@ class _Push:
 
 
 class FaultEngine:
-    def __init__(self, physics: LabPhysics, mocap: MocapEmulator, scheduled: list[Fault], rng: np.random.Generator):
+    def __init__(
+        self, physics: LabPhysics, mocap: MocapEmulator, scheduled: list[Fault], rng: np.random.Generator,
+        ambient_gust: float = 0.0,
+    ):  # fmt: skip
+        """``ambient_gust`` [m/s]: σ of a real lab's gusts in still air, all run long (fleet/imperfections.py); a
+        wind fault blows on top of them."""
         self.physics = physics
         self.mocap = mocap
         self.rng = rng
@@ -51,6 +56,8 @@ class FaultEngine:
         self.gust_sigma = 0.0
         self.gust = np.zeros(3)
         self.wind_until = math.inf
+        self.ambient_sigma = ambient_gust
+        self.ambient = np.zeros(3)
         self.late: dict[int, tuple[float, float]] = {}  # vehicle index → (fraction, until [s]) of late_replies
         self._forces_applied = False
         cfg = physics.cfg
@@ -89,7 +96,8 @@ class FaultEngine:
             fault = self.pending.pop(0)
             events.append(self._start(fault, t))
         wind = self.wind is not None and t < self.wind_until
-        if not self.pushes and not wind:
+        air_moves = wind or self.ambient_sigma > 0
+        if not self.pushes and not air_moves:
             if self._forces_applied:  # the last force just ended: clear it once, then nothing to do per step
                 self.physics.external_force[:] = 0.0
                 self._forces_applied = False
@@ -99,11 +107,16 @@ class FaultEngine:
         forces = np.zeros_like(self.physics.external_force)
         for p in self.pushes:
             forces[p.body] += p.force
-        if wind:
-            # Exact discretisation of the Ornstein–Uhlenbeck gust velocity.
+        if air_moves:
+            # Exact discretisation of the Ornstein–Uhlenbeck gust velocities.
             a = math.exp(-h / GUST_TIME_CONSTANT)
-            self.gust = a * self.gust + self.gust_sigma * math.sqrt(1 - a * a) * self.rng.normal(0.0, 1.0, 3)
-            air = self.wind + self.gust
+            air = np.zeros(3)
+            if wind:
+                self.gust = a * self.gust + self.gust_sigma * math.sqrt(1 - a * a) * self.rng.normal(0.0, 1.0, 3)
+                air = air + self.wind + self.gust
+            if self.ambient_sigma > 0:
+                self.ambient = a * self.ambient + self.ambient_sigma * math.sqrt(1 - a * a) * self.rng.normal(0, 1, 3)
+                air = air + self.ambient
             vel, _ = self.physics.body_velocities(self.drag_bodies)
             rel = air - vel
             speed = np.linalg.norm(rel, axis=1, keepdims=True)

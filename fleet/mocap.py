@@ -4,7 +4,8 @@ At each sample time t_m = k / rate the true pose of every tracked body is measur
     position    p + n_p,               n_p ~ N(0, σ_p² I)  per axis [m]
     attitude    q ⊗ exp(n_θ),          n_θ ~ N(0, σ_θ² I)  a rotation vector in the body frame [rad]
 and each body is missing from the frame with probability ``dropout`` (and for the bodies of a dropout fault while
-it lasts). The frame is stamped with t_m and becomes available for publication at t_m + latency. All noise comes
+it lasts). The frame is stamped with t_m and becomes available for publication at t_m + latency (+ a lab's
+``extra_latency`` and a per-frame jitter of σ ``jitter``, never before the frame before it). All noise comes
 from the world's seeded generator. Positions and attitudes are in the world ENU frame (a real OptiTrack bridge
 would convert from its Y-up frame before publishing).
 """
@@ -22,12 +23,18 @@ from interfaces.wire import MocapFrame
 
 
 class MocapEmulator:
-    def __init__(self, cfg: Mocap, names: list[str], rng: np.random.Generator):
+    def __init__(
+        self, cfg: Mocap, names: list[str], rng: np.random.Generator, extra_latency: float = 0.0, jitter: float = 0.0
+    ):
+        """``extra_latency`` [s] and ``jitter`` [s, σ]: a real lab's, unknown to the ground station
+        (fleet/imperfections.py)."""
         self.cfg = cfg
         self.names = list(names)
         self.rng = rng
         self.period_us = round(1e6 / cfg.rate)
-        self.latency_us = round(cfg.latency * 1e6)
+        self.latency_us = round((cfg.latency + extra_latency) * 1e6)
+        self.jitter_us = jitter * 1e6
+        self._last_publication_us = 0
         self.sigma_p = cfg.position_noise
         self.sigma_att = math.radians(cfg.attitude_noise_deg)
         self.next_sample_us = 0
@@ -63,8 +70,12 @@ class MocapEmulator:
         out_q = _rotate(quaternions[idx], noise_att[idx])
         frame = MocapFrame(self.seq, t_us, out_names, np.array(out_p).reshape(-1, 3), np.array(out_q).reshape(-1, 4))
         self.seq += 1
-        self.pending.append((t_us + self.latency_us, frame))
-        self.forwarding.append((t_us + self.latency_us, frame))
+        publish_us = t_us + self.latency_us
+        if self.jitter_us > 0:  # drawn only then, so a lab without jitter keeps its noise stream
+            publish_us = max(self._last_publication_us, t_us, publish_us + round(self.rng.normal(0.0, self.jitter_us)))
+        self._last_publication_us = publish_us
+        self.pending.append((publish_us, frame))
+        self.forwarding.append((publish_us, frame))
         return True
 
     def due(self, t: float) -> list[MocapFrame]:

@@ -97,7 +97,11 @@ def weld_force(efc_type, efc_id, efc_force, nefc, weld):
 
 
 class LabPhysics:
-    def __init__(self, cfg: FleetConfig, substeps: int = 1, seed: int | None = None):
+    def __init__(
+        self, cfg: FleetConfig, substeps: int = 1, seed: int | None = None, rotor_scale: np.ndarray | None = None
+    ):
+        """``rotor_scale`` (vehicles, 4): each rotor's thrust and torque coefficient over the listed one (a real
+        lab's spread, fleet/imperfections.py); default all 1."""
         self.cfg = cfg
         self.substeps = substeps
         self.h = FIRMWARE_STEP / substeps
@@ -155,7 +159,8 @@ class LabPhysics:
         self._external_was_applied = False
         self.speed = np.zeros((n, 4))
         self.command = np.zeros((n, 4))
-        self.efficiency = np.ones((n, 4))
+        self.rotor_scale = np.ones((n, 4)) if rotor_scale is None else np.array(rotor_scale, dtype=float)
+        self.efficiency = self.rotor_scale.copy()  # thrust scale per rotor: the spread times a motor fault's
         self.magnet_on = np.zeros(n, dtype=bool)
         self.alive = np.ones(n, dtype=bool)
         self.attached: list[Attachment | None] = [None] * n
@@ -336,4 +341,4 @@ class LabPhysics:
         mujoco.mj_setConst(self.model, self.data)
 
     def set_motor_efficiency(self, i: int, motor_index: int, efficiency: float) -> None:
-        self.efficiency[i, motor_index] = efficiency
+        self.efficiency[i, motor_index] = self.rotor_scale[i, motor_index] * efficiency

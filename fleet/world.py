@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet import imperfections
 from fleet.bus import WorldBus
 from fleet.config import FleetConfig
 from fleet.faults import FaultEngine
@@ -114,12 +115,16 @@ class World:
     ):
         self.cfg = cfg
         self.realtime = cfg.clock == "realtime" if realtime is None else realtime
-        self.physics = LabPhysics(cfg, substeps=substeps)
+        # The lab as it is (drawn from the seed about the listed one when the file asks for a real lab's
+        # imperfections); everything else here reads the lab as listed, as the ground station does.
+        self.true_lab = imperfections.realise(cfg)
+        lab = self.true_lab
+        self.physics = LabPhysics(lab.cfg, substeps=substeps, rotor_scale=lab.rotor_scale)
         self.rng = self.physics.rng
         tracked = cfg.world.mocap.tracked or cfg.body_names()
-        self.mocap = MocapEmulator(cfg.world.mocap, tracked, self.rng)
+        self.mocap = MocapEmulator(cfg.world.mocap, tracked, self.rng, lab.mocap_latency, lab.mocap_jitter)
         self.tracked_bodies = np.array([self.physics.model.body(n).id for n in tracked])
-        self.faults = FaultEngine(self.physics, self.mocap, list(cfg.world.faults), self.rng)
+        self.faults = FaultEngine(self.physics, self.mocap, list(cfg.world.faults), self.rng, lab.gust)
         self.bus = bus
         self.link = link  # the lockstep link to a ground station (lockstep with zenoh only)
         if link is not None:
@@ -493,6 +498,7 @@ class World:
             "dead": [name for name, dead in zip(self.hil.names, self.hil.dead, strict=True) if dead],
             "vehicles": self._vehicle_stats(),
             "events": [asdict(e) for e in self.events[-50:]],
+            "true_lab": self.true_lab.drawn or None,  # the imperfections drawn for this run, if the file asks
         }
 
     def _vehicle_stats(self) -> dict[str, dict]:

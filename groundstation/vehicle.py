@@ -100,14 +100,17 @@ class Vehicle:
         self.manager = manager
         self.quad = quad
         self.gripper = gripper
-        self.m_Q = spec.airframe.mass
+        self.m_Q = spec.airframe.mass  # kg as the controllers use it: listed, times the take-off's hover scale
         self.m_g = spec.gripper.mass
+        self.mass_scale = 1.0  # the hover calibration's thrust / listed weight (set_mass_scale)
         self.l = spec.cable.length
         self.attachment = np.array(spec.cable.attachment, dtype=float)
         self.gripper_top = np.asarray(spec.gripper_attachment, dtype=float)
         self.lockstep = True  # set by the ground station: wall-clock limits are dropped in lockstep
         self.carried_mass = 0.0  # kg hanging from the gripper besides itself (a grasped load carried alone)
+        self._cable_params = cable
         self.cable = CableEstimator(self.m_Q, self.l, cable)
+        self.cable_distance = math.nan  # m, ‖x_L − x_A‖ of the last frame with both ends
         self.hybrid_params = hybrid or HybridParams()
         yaw = math.radians(spec.initial.yaw_deg) if spec.initial is not None else 0.0
         self.yaw = yaw
@@ -137,6 +140,7 @@ class Vehicle:
         if self.gripper is None or stamps[self.gripper.row] != stamp_us or stamps[self.quad.row] != stamp_us:
             return
         m = cable_measurement(self.quad.intake.X, self.quad.row, self.gripper.row, self.attachment, self.gripper_top)
+        self.cable_distance = math.sqrt(float(m[0, 0] ** 2 + m[0, 1] ** 2 + m[0, 2] ** 2))
         self.cable.observe(stamp_us, m[0], m[1], self.thrust_acting * m[2])
 
     def agent_state(self, now_us: int) -> AgentState:
@@ -150,8 +154,25 @@ class Vehicle:
         self.state = AgentState(rows[0], rows[1], R, rows[2], rows[3], rows[4], q, omega, not self.cable.slack)
         return self.state
 
+    def set_cable_length(self, length: float) -> None:
+        """Use a measured cable length [m] from now on (the cable estimator restarts on it; the payload laws take
+        it at their next task)."""
+        self.l = length
+        self.cable = CableEstimator(self.m_Q, length, self._cable_params)
+
+    def set_mass_scale(self, scale: float) -> None:
+        """Fly as if every mass were ``scale`` × its listing: what a hover measured the thrust to hold, over the
+        listed weight. It takes up the thrust model's error and the masses' alike, for gravity and for
+        acceleration (true thrust = k_true F, so F = (m_true / k_true)(g + a) is the right command), as PX4's hover
+        thrust estimate does; the cable estimator restarts on it."""
+        self.mass_scale = scale
+        self.m_Q = self.spec.airframe.mass * scale
+        self.m_g = self.spec.gripper.mass * scale
+        self.cable = CableEstimator(self.m_Q, self.l, self._cable_params)
+
     def hanging_mass(self) -> float:
-        return self.m_Q + (self.m_g + self.carried_mass if self.state is not None and self.state.taut else 0.0)
+        carried = self.m_g + self.carried_mass * self.mass_scale
+        return self.m_Q + (carried if self.state is not None and self.state.taut else 0.0)
 
     # --- tasks ----------------------------------------------------------------------------------------------
     def idle(self) -> None:
@@ -181,7 +202,7 @@ class Vehicle:
         """Fly the cable's lower end along ``trajectory`` from time t: ``feedforward`` (F_ff), ``geopd`` or ``vmpc``
         (both inside the hybrid modes of Fig. 6.4)."""
         self.yaw = self.yaw if yaw is None else yaw
-        m_L = self.m_g + self.carried_mass
+        m_L = self.m_g + self.carried_mass * self.mass_scale
         system = SuspendedPayloadParams(self.m_Q, m_L, self.l)
         self.reference = PayloadReference(trajectory, self.yaw, duration, system)
         if controller == "feedforward":

@@ -48,8 +48,11 @@ class GeoPdGains:
     # printed law). The simulated lab's autopilot, like PX4, applies f = F·Re₃ and so delivers ~1–2 % less thrust
     # than commanded whenever the commanded direction moves; without the integral that bias leaves the load 1–2 cm
     # low, which is most of GeoPD's error on a circle (tests/groundstation/test_closed_loop.py states both).
+    # A real lab's thrust and weights are a few per cent off the model's (fleet/imperfections.py: rotors, masses);
+    # the clamp lets the integral make up k_i·0.5 = 1 m/s², 10 % of the weight, where 0.2 m·s (4 %) left a
+    # +2σ lab's load 12–18 cm high and unable to set the payload down (docs/fidelity.md, Fig. 6.12).
     ki: float = 2.0  # 1/s³
-    integral_limit: float = 0.2  # m·s, anti-windup clamp of that integral per axis
+    integral_limit: float = 0.5  # m·s, anti-windup clamp of that integral per axis
 
     def as_array(self) -> np.ndarray:
         """(k_p, k_d, k_q′, k_ω′, max tilt [rad], k_i, integral limit) for :func:`geopd_force`."""

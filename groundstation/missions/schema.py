@@ -238,6 +238,9 @@ class Grasp(StepBase):
     target: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*/[A-Za-z][A-Za-z0-9_]*$")  # payload/plate
     attempts: Annotated[int, Field(ge=1, le=10)] = 3
     approach_height: Positive = 0.2  # m of the gripper above the plate before the descent
+    # Wait above the plate until the gripper has settled (within 2 cm, below 5 cm/s, by mocap) before the
+    # descent; false descends as soon as the approach ends, as §6.6's experiments fly it ((6.30), no wait).
+    settle: bool = True
 
     def check(self, c: Checker, where: tuple) -> None:
         c.vehicle((*where, "vehicle"), self.vehicle)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.quadrotor import E3
+from dynamics.quadrotor import E3, GRAVITY
 from dynamics.trajectories import Hold, Piecewise, RampedCircle, SinusoidalSpline
 from groundstation.control.position import PositionL1Params
 from groundstation.engine import CarryPhase
@@ -42,8 +42,16 @@ Ticks = Generator[None, None, None]
 
 PRESS_DEPTH = 0.45  # m below the plate for the load reference during the descent
 LIFT_TEST = 0.05  # m, the weld-confirmation lift
+LIFT_SEEN = 0.6  # of LIFT_TEST: the gripper's rise after which the weld test judges
+LIFT_WAIT = 4.0  # s, the longest the weld test waits for that rise after its 2 s
 SETTLE_SPEED = 0.05  # m/s
 ARRIVE_TOLERANCE = 0.1  # m, a goto / takeoff has arrived within this
+CABLE_SAMPLE_S = 0.5  # s of hanging cable the take-off measures
+CABLE_TOLERANCE = 0.005  # m: a cable measured within this of its length is left as listed
+CABLE_MISMATCH = 0.15  # m: a cable further than this from its listing is a mistake in the lab file
+HOVER_SAMPLE_S = 1.0  # s of hover the take-off averages the thrust over
+HOVER_TOLERANCE = 0.02  # a hover within 2 % of the listed weight's thrust is left to the controllers' integrals
+HOVER_MISMATCH = 0.25  # more than 25 % off is a mistake in the lab file
 REST_TOLERANCE = 0.03  # m, a placed payload is within this of its resting height
 PLAN_START_TOLERANCE = 0.15  # m, how far from a planned path's start its point may begin
 
@@ -100,6 +108,13 @@ def until(ctx: Context, done: Callable[[], bool], timeout: float, what: str) -> 
 def during(ctx: Context, seconds: float) -> Ticks:
     end = ctx.t + seconds
     while ctx.t < end:
+        yield
+
+
+def until_or_timeout(ctx: Context, done: Callable[[], bool], timeout: float) -> Ticks:
+    """Until ``done()`` or ``timeout`` s have passed, whichever is first (the caller judges the outcome)."""
+    end = ctx.t + timeout
+    while not done() and ctx.t < end:
         yield
 
 
@@ -164,7 +179,57 @@ def plate_half_width(ctx: Context, payload: str, plate: str) -> float:
 
 
 # --- the steps ---------------------------------------------------------------------------------------------------
-def takeoff(ctx: Context, s: schema.Takeoff) -> Ticks:
+def _calibrate(ctx: Context, vehicles: list, metrics: dict) -> Ticks:
+    """What a lab measures after take-off, in the hover: each hanging cable's length, then each vehicle's hover
+    thrust against its listed weight. A string tied by hand is a few cm off its listing, and a cable shorter by more
+    than the slack margin would read as slack for good (the gripper's weight left out); rotors and weights a few per
+    cent off their model leave the vehicle hanging low or high by more than a step's tolerance. A cable more than
+    CABLE_TOLERANCE off is used from here on; a hover scale more than HOVER_TOLERANCE from 1 scales the masses the
+    controllers use (Vehicle.set_mass_scale). Further than CABLE_MISMATCH or HOVER_MISMATCH is a mistake in the
+    lab file and fails the step."""
+    hanging = [v for v in vehicles if v.gripper is not None]
+    samples: dict[str, list[float]] = {v.name: [] for v in hanging}
+    end = ctx.t + CABLE_SAMPLE_S
+    while ctx.t < end:
+        yield
+        for v in hanging:
+            if math.isfinite(v.cable_distance):
+                samples[v.name].append(v.cable_distance)
+    for v in hanging:
+        if not samples[v.name]:
+            continue
+        measured = float(np.median(samples[v.name]))
+        if abs(measured - v.spec.cable.length) > CABLE_MISMATCH:
+            raise StepFailedError(f"{v.name}'s cable measures {measured:.3f} m, the lab file lists "
+                                  f"{v.spec.cable.length:.3f} m: correct the file")  # fmt: skip
+        metrics.setdefault("cable_length_m", {})[v.name] = round(measured, 4)
+        if abs(measured - v.l) > CABLE_TOLERANCE:
+            ctx.say(f"{v.name}: cable measures {measured:.3f} m (listed {v.spec.cable.length:.3f} m); using it")
+            v.set_cable_length(measured)
+    # The hover: the mean collective over HOVER_SAMPLE_S holds the weight and the mean vertical acceleration,
+    # m_eff (g + Δv_z / T) = mean(f).
+    thrust = {v.name: 0.0 for v in vehicles}
+    v_z0 = {v.name: float(v.state.v_Q[2]) for v in vehicles}
+    start, ticks = ctx.t, 0
+    while ctx.t < start + HOVER_SAMPLE_S:
+        yield
+        ticks += 1
+        for v in vehicles:
+            thrust[v.name] += v.thrust_N
+    span = ctx.t - start
+    for v in vehicles:
+        m_eff = thrust[v.name] / ticks / (GRAVITY + (float(v.state.v_Q[2]) - v_z0[v.name]) / span)
+        scale = m_eff / (v.hanging_mass() / v.mass_scale)
+        if abs(scale - 1.0) > HOVER_MISMATCH:
+            raise StepFailedError(f"{v.name} needs {100 * scale:.0f} % of the thrust its listed masses and motors "
+                                  "say: check the lab file's airframe, gripper and motor")  # fmt: skip
+        metrics.setdefault("hover_scale", {})[v.name] = round(scale, 4)
+        if abs(scale - 1.0) > HOVER_TOLERANCE:
+            ctx.say(f"{v.name}: the hover takes {100 * scale:.1f} % of the listed weight's thrust; flying with it")
+            v.set_mass_scale(scale)
+
+
+def takeoff(ctx: Context, s: schema.Takeoff, metrics: dict) -> Ticks:
     names = s.vehicles or [v.name for v in ctx.lab.vehicles]
     vehicles = [ctx.vehicle(n) for n in names]
     for v in vehicles:
@@ -181,6 +246,7 @@ def takeoff(ctx: Context, s: schema.Takeoff) -> Ticks:
         targets[v.name] = p0 + s.height * E3
         v.track_position(SinusoidalSpline(p0, targets[v.name], s.duration), s.duration, ctx.t, l1=ctx.position_l1())
     yield from during(ctx, s.duration)
+    yield from _calibrate(ctx, vehicles, metrics)
     yield from until(
         ctx, lambda: all(np.linalg.norm(v.state.x_Q - targets[v.name]) < ARRIVE_TOLERANCE for v in vehicles), 10.0,
         f"{', '.join(names)} at {s.height:g} m",
@@ -265,7 +331,8 @@ def grasp(ctx: Context, s: schema.Grasp, metrics: dict) -> Ticks:
         def settled(a=above) -> bool:
             return horizontal(v.state.x_L - a) < 0.02 and np.linalg.norm(v.state.v_L) < SETTLE_SPEED
 
-        yield from until(ctx, settled, 10.0, f"{s.vehicle}'s gripper settled above {s.target}")
+        if s.settle:
+            yield from until(ctx, settled, 10.0, f"{s.vehicle}'s gripper settled above {s.target}")
         yield from operation(ctx, v.grab())
         # descend until the cable goes slack on contact
         v.track_payload(SinusoidalSpline(above, rest - PRESS_DEPTH * E3, 3.0), 3.0, ctx.t, controller)
@@ -287,6 +354,11 @@ def grasp(ctx: Context, s: schema.Grasp, metrics: dict) -> Ticks:
         v.carried_mass = ctx.share(payload)
         v.track_payload(SinusoidalSpline(rest, rest + LIFT_TEST * E3, 1.0), 1.0, ctx.t, controller)
         yield from during(ctx, 2.0)
+        # A lab's thrust is never exactly the model's: a few per cent short leaves the gripper some cm below its
+        # reference until the controller's integral has made up for it, so wait for the rise (a bounded time)
+        # rather than judge a lift that has not happened yet.
+        rose_enough = lambda z0=gripper_z0: v.state.x_L[2] - z0 > LIFT_SEEN * LIFT_TEST  # noqa: E731
+        yield from until_or_timeout(ctx, rose_enough, LIFT_WAIT)
         rose = plate_point(ctx, payload, plate, v)[2] - plate_z0
         lifted = v.state.x_L[2] - gripper_z0
         # Welded, the plate rises with the gripper; loose, the gripper rises alone (by more than the test's lift).
@@ -390,7 +462,7 @@ def _carry_along(
     ctx: Context, payload: str, by: list[str], traj, duration: float, metrics: dict, offset: np.ndarray | None = None
 ) -> Ticks:
     """The payload's centre along ``traj``: one carrier flies its cable end by the payload law at ``offset`` from
-    the centre (default: where it is now, so the reference does not jump), several by the centralized controller
+    the centre (default: where its gripper holds the payload now), several by the centralized controller
     (§6.4). Collects the payload tracking error (mocap) into ``metrics``."""
     gs = ctx.gs
     track_ = gs.intake[payload]
@@ -398,9 +470,12 @@ def _carry_along(
     if len(by) == 1:
         v = ctx.vehicle(by[0])
         v.carried_mass = ctx.lab.payload(payload).total_mass
-        # The welded gripper keeps its place on the payload: its cable end flies the path shifted by that offset.
+        # The welded gripper keeps its place on the payload: its cable end flies the path shifted by that offset,
+        # measured (cable end less payload centre), not taken against the reference: a step starts from the last
+        # step's reference (no jump), and an offset taken against it would keep the error that step left as if it
+        # were the grip, so the error of each step would add to the next.
         if offset is None:
-            offset = v.state.x_L - traj.derivatives(0.0, 0)[0]
+            offset = v.state.x_L - track_.position
         v.track_payload(Shifted(traj, offset), duration, ctx.t, ctx.controller())
         t0 = ctx.t
 
@@ -494,7 +569,7 @@ STEPS = {
     "takeoff": takeoff, "goto": goto, "track": track, "grasp": grasp, "lift": lift, "carry": carry, "place": place,
     "release": release, "land": land, "wait": wait, "disturb": disturb, "params": params,
 }  # fmt: skip
-WITH_METRICS = {"track", "grasp", "lift", "carry", "place", "release", "disturb"}
+WITH_METRICS = {"takeoff", "track", "grasp", "lift", "carry", "place", "release", "disturb"}
 
 
 def start(ctx: Context, kind: str, s, metrics: dict) -> Ticks:

@@ -10,11 +10,10 @@ import time
 
 import numpy as np
 
-from dynamics import so3
 from dynamics.trajectories import SinusoidalSpline
-from fleet.closed_loop import grasp, in_process_lab, simulated_lab, take_off
+from fleet.closed_loop import carry_plank, in_process_lab, simulated_lab, take_off
 from groundstation.control.cbf import CbfParams
-from groundstation.engine import CarryPhase, GroundStationOptions
+from groundstation.engine import GroundStationOptions
 from tests.groundstation.truth import body_pose, cable, read_truth
 
 ATTACHMENT = np.array([0.0, 0.0, -0.03])
@@ -81,32 +80,12 @@ def test_the_cbf_keeps_two_drones_that_swap_places_at_least_delta_apart(tmp_path
 
 
 def test_two_drones_carry_the_plank_with_the_centralized_controller_within_5_degrees(tmp_path):
-    """Judged by the world's plank at every tick: its centre against the carry's reference, and its attitude
-    against R_d, both of the rotations the cables can turn (the roll about the plank's line left out, as the
-    controller is judged) and in all (the geodesic ‖log(R_dᵀR)‖)."""
-    with in_process_lab(tmp_path, "two_plank.yaml", "plank") as (gs, lab):
-        take_off(gs, ["q1", "q2"], 1.3)
-        grasp(gs, "plank", {"q1": "left", "q2": "right"})
-        plank = gs.intake["plank"]
-        ph = lab.world.physics
-        body = ph.model.body("plank").id
-        x0 = plank.position.copy()
-        goal = x0 + np.array([0.0, -0.5, 0.6])  # lift and carry 0.5 m sideways in one (6.30) segment
-        group = gs.carry("plank", ["q1", "q2"], SinusoidalSpline(x0, goal, 6.0), 8.0)
-        gs.run_until(lambda: group.phase == CarryPhase.CARRYING, 10.0, "taut cables")
-        attitude, full, position = [], [], []
-        for _ in range(round(8.0 / 0.005)):
-            x, q = ph.body_pose(body)  # the world at the time of the tick about to run (the tick steps past it)
-            gs.step()
-            rot = so3.log(group.control.R_d.T @ so3.from_quat(q))
-            axis = group.control.free_axis
-            producible = rot - (rot @ axis) * axis if axis is not None else rot
-            attitude.append(math.degrees(np.linalg.norm(producible)))
-            full.append(math.degrees(np.linalg.norm(rot)))
-            position.append(np.linalg.norm(x - group.reference.at(gs.t - group.t0).x))
-        final = ph.body_pose(body)[0]
-    assert np.linalg.norm(final - goal) < 0.1, f"the plank ended at {final}, not {goal}"
+    """Judged by the world's plank at every tick (fleet.closed_loop.carry_plank): its centre against the carry's
+    reference, and its attitude against R_d, both of the rotations the cables can turn (the roll about the plank's
+    line left out, as the controller is judged) and in all (the geodesic ‖log(R_dᵀR)‖)."""
+    c = carry_plank(tmp_path)
+    assert c.final_error_m < 0.1, f"the plank ended {c.final_error_m:.2f} m from its goal"
     # measured by truth: 0.2° of what the cables can turn, 11.0° in all — the plank rolls about its line
-    assert max(attitude) < 5.0, f"attitude error up to {max(attitude):.1f}°"
-    assert max(full) < 15.0, f"whole attitude error up to {max(full):.1f}° (measured 11.0°)"
-    assert max(position) < 0.15, f"position error up to {max(position) * 100:.0f} cm"
+    assert c.attitude_max_deg < 5.0, f"attitude error up to {c.attitude_max_deg:.1f}°"
+    assert c.full_attitude_max_deg < 15.0, f"whole attitude error up to {c.full_attitude_max_deg:.1f}° (measured 11.0°)"
+    assert c.position_max_m < 0.15, f"position error up to {c.position_max_m * 100:.0f} cm"

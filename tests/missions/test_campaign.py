@@ -3,15 +3,21 @@ campaign seed gives the same trials, and a trial's mission is a valid mission wi
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
-from fleet.campaign import trial_mission
+from fleet.campaign import trial_mission, wilson
 from groundstation.missions import schema
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+FLEET_BIN = str(Path(sys.executable).with_name("fleet"))
 FLEET = yaml.safe_load((MISSIONS / "fleets" / "solo_cube.yaml").read_text())
 
 
@@ -41,3 +47,43 @@ def test_a_trial_is_a_valid_mission_with_its_fleet_inline(tmp_path):
     mission = schema.load(path)
     assert mission.fleet_path is None and mission.name == "single_grasp-trial000"
     assert [k for _i, k, _s in mission.steps][:3] == ["takeoff", "goto", "grasp"]
+
+
+def test_a_trial_flies_in_a_real_labs_imperfections_unless_ideal():
+    rng = np.random.default_rng(0)
+    real = trial_mission(MISSIONS / "single_grasp.yaml", FLEET, 0, 0, 0.3, rng, ideal=False)
+    assert real["fleet"]["world"]["imperfections"] == {}  # the §6.6-sized defaults
+    assert "imperfections" not in _trials(0, 1)[0]["fleet"]["world"]
+    own = json.loads(json.dumps(FLEET))
+    own["world"]["imperfections"] = {"gust": 0.0}
+    kept = trial_mission(MISSIONS / "single_grasp.yaml", own, 0, 0, 0.3, rng, ideal=False)
+    assert kept["fleet"]["world"]["imperfections"] == {"gust": 0.0}  # the fleet file's own section is kept
+
+
+def test_the_wilson_interval_brackets_the_rate_and_stays_in_the_unit_interval():
+    assert wilson(0, 10)[0] == 0.0 and 0.25 < wilson(0, 10)[1] < 0.32
+    assert wilson(10, 10)[1] == 1.0 and 0.68 < wilson(10, 10)[0] < 0.75
+    lo, hi = wilson(40, 50)
+    assert lo < 0.8 < hi and hi - lo < 0.25
+
+
+@pytest.mark.e2e
+def test_a_campaign_on_a_local_ray_runs_each_controllers_trial_and_judges_it_by_truth(tmp_path):
+    res = subprocess.run(
+        [FLEET_BIN, "--runs-root", str(tmp_path), "campaign", str(MISSIONS / "single_grasp.yaml"), "--trials", "1",
+         "--backend", "ray", "--json"], capture_output=True, text=True, timeout=280,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    report = next(json.loads(line) for line in res.stdout.splitlines() if line.startswith('{"event": "campaign"'))
+    assert report["backend"] == "ray" and not report["ideal_lab"]
+    assert {r["controller"] for r in report["results"]} == {"geopd", "feedforward"}
+    for r in report["results"]:
+        assert r["true_lab"]["vehicles"]["q1"]["rotor_scale"] != [1.0] * 4  # flown in a drawn lab
+        assert r["truth_lift_m"] is not None
+        assert r["succeeded"] == (r["outcome"] == "succeeded" and r["truth_lift_m"] >= 0.1)
+        assert Path(r["run"]).is_relative_to(tmp_path) and f"-{r['controller']}-trial000" in r["run"]
+    assert (Path(report["results"][0]["run"]).parents[1] / "campaign.json").exists()
+    deadline = time.monotonic() + 15.0  # the local Ray is gone with the campaign: no actor or raylet left behind
+    while left := subprocess.run(["pgrep", "-af", "ray::|raylet|gcs_server"], capture_output=True, text=True).stdout:
+        assert time.monotonic() < deadline, left
+        time.sleep(0.5)

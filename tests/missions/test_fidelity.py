@@ -51,3 +51,38 @@ def test_fig_6_15_the_cbf_keeps_every_pair_apart_and_without_it_the_push_brings_
     # the ground station's own figure is within 1 cm of the truth (measured 0.2 cm)
     for m in (m_on, m_off):
         assert abs(m["min_inter_drone_distance_m"] - m["truth_min_inter_drone_distance_m"]) < 0.01, m
+
+
+def test_the_take_off_measures_a_short_cable_and_a_lab_off_its_thrust_model_and_the_grasp_mission_flies(tmp_path):
+    """A lab whose cable is 3.9 cm shorter than its file says and whose rotors and airframe are off their listing
+    (world.imperfections, seed 5). The listed length would read the hanging cable as slack for good (below l − 2 cm)
+    and leave the gripper's weight out of the hover — the quadrotor hung 18 cm low and the take-off timed out; a
+    hover several per cent off the listed weight's thrust left the quadrotor outside a goto's 10 cm. The take-off
+    measures both, against the lab the world drew, and the mission flies."""
+    import yaml
+
+    from fleet import imperfections
+    from fleet.config import FleetConfig
+
+    fleet = yaml.safe_load((MISSIONS / "fleets" / "solo_cube.yaml").read_text())
+    fleet["world"]["imperfections"] = {"cable_length": 0.02, "payload_mass": 0, "gripper_mass": 0.1,
+                                       "airframe_mass": 0.03, "rotor_thrust": 0.05, "mocap_latency": 0,
+                                       "mocap_jitter": 0, "gust": 0}  # fmt: skip
+    fleet["seed"] = 5
+    true = imperfections.realise(FleetConfig.model_validate(fleet))
+    v = true.cfg.vehicles[0]
+    assert v.cable.length < 0.8 - 0.03  # the draw this test is about: well past the 2 cm slack margin
+    # the thrust the hover takes over the listed weight's: the true weight over the rotors' mean gain
+    expected_scale = (v.airframe.mass + v.gripper.mass) / true.rotor_scale[0].mean() / (0.75 + 0.11)
+    assert abs(expected_scale - 1) > 0.025  # more than the 2 % the take-off leaves to the integrals
+    mission = yaml.safe_load((MISSIONS / "single_grasp.yaml").read_text())
+    mission["fleet"] = fleet
+    path = tmp_path / "short_cable.yaml"
+    path.write_text(yaml.safe_dump(mission, sort_keys=False))
+    code, _run, summary, out = fleet_run(tmp_path, path, "--in-process")
+    assert code == 0, out[-3000:]
+    calibration = summary["steps"][0]["metrics"]
+    assert abs(calibration["cable_length_m"]["q1"] - v.cable.length) < 0.005, calibration  # mocap noise, the sag
+    # measured within 0.5 % of the drawn lab's in campaign trials (the hover's swing, the rotors' unequal shares)
+    assert abs(calibration["hover_scale"]["q1"] - expected_scale) < 0.01, (calibration, expected_scale)
+    assert "cable measures" in out and "the hover takes" in out

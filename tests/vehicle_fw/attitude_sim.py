@@ -62,6 +62,21 @@ def sweep_final_errors(
 
     Each case has a controller of its own (the firmware's state record), reset to the reference roll.
     """
+    psi, _settle = sweep(rolls_true_deg, rolls_ref_deg, added_mass, duration, gains)
+    return psi
+
+
+def sweep(
+    rolls_true_deg: np.ndarray,
+    rolls_ref_deg: np.ndarray,
+    added_mass: float,
+    duration: float,
+    gains: L1Gains | None = None,
+    threshold_deg: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Ψ(R, I) at ``duration``, settling time [s]) for every (true, reference) initial roll pair, desired level:
+    the settling time is the end of the last step whose attitude error ‖log R‖ was at least ``threshold_deg``
+    (0 if never), so a case has converged "within T" when it is ≤ T and the run is longer than T."""
     pairs = [(a, b) for a in rolls_true_deg for b in rolls_ref_deg]
     n = len(pairs)
     J_true = true_inertia(added_mass)
@@ -78,11 +93,13 @@ def sweep_final_errors(
     # Each case is integrated with the firmware's own compiled controller (what AttitudeController.moment calls)
     # in one compiled loop: 361 Python controller calls and numpy's per-call overhead would cost ~20 s a sweep.
     weight = np.array([0.0, 0.0, -added_mass * quadrotor.GRAVITY])
-    psi = _final_errors(
+    trace_at_threshold = 1.0 + 2.0 * math.cos(math.radians(threshold_deg))  # tr R = 1 + 2 cos θ
+    psi, settle = _final_errors(
         np.concatenate(states), np.concatenate(configs), R, W, J_true, J_true_inv, ADDED_AT, weight, H,
-        round(duration / H),
+        round(duration / H), trace_at_threshold,
     )  # fmt: skip
-    return psi.reshape(len(rolls_true_deg), len(rolls_ref_deg))
+    shape = (len(rolls_true_deg), len(rolls_ref_deg))
+    return psi.reshape(shape), settle.reshape(shape)
 
 
 @njit(cache=True)
@@ -94,14 +111,17 @@ def _rates(R, W, M, J, J_inv, r, weight):
 
 
 @njit(cache=True)
-def _final_errors(states, configs, R0, W0, J, J_inv, r, weight, h, steps):
-    """Ψ(R, I) after ``steps`` steps of length h [s] for each case i: the controller of record i drives the plant
-    from (R0[i], W0[i]) towards the level attitude at rest; RK4 with a zero-order hold, projected back onto SO(3)."""
+def _final_errors(states, configs, R0, W0, J, J_inv, r, weight, h, steps, trace_at_threshold):
+    """(Ψ(R, I) after ``steps`` steps of length h [s], settling time [s]) for each case i: the controller of record i
+    drives the plant from (R0[i], W0[i]) towards the level attitude at rest; RK4 with a zero-order hold, projected
+    back onto SO(3). The settling time is the end of the last step with tr R ≤ ``trace_at_threshold``."""
     eye, zero = np.eye(3), np.zeros(3)
     psi = np.empty(R0.shape[0])
+    settle = np.zeros(R0.shape[0])
     for i in range(R0.shape[0]):
         R, W = R0[i].copy(), W0[i].copy()
-        for _ in range(steps):
+        last_above = 0 if np.trace(R) <= trace_at_threshold else -1
+        for step in range(steps):
             M = attitude_control.moment(states[i : i + 1], configs[i : i + 1], R, W, eye, zero, zero, h)
             a1, b1 = _rates(R, W, M, J, J_inv, r, weight)
             a2, b2 = _rates(R + 0.5 * h * a1, W + 0.5 * h * b1, M, J, J_inv, r, weight)
@@ -110,8 +130,11 @@ def _final_errors(states, configs, R0, W0, J, J_inv, r, weight, h, steps):
             R = R + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             W = W + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
             R = 0.5 * R @ (3.0 * eye - R.T @ R)  # one Newton-Schulz step to the nearest rotation (error ~h⁵ here)
+            if np.trace(R) <= trace_at_threshold:
+                last_above = step + 1
         psi[i] = 0.5 * (3.0 - np.trace(R))
-    return psi
+        settle[i] = (last_above + 1) * h if last_above >= 0 else 0.0
+    return psi, settle
 
 
 @dataclass

@@ -152,3 +152,15 @@ def test_fig_3_7_sweep_converges_from_every_initial_roll(added_mass):
     psi = sim.sweep_final_errors(rolls, rolls, added_mass, 3.0)
     worst = np.unravel_index(np.argmax(psi), psi.shape)
     assert psi.max() < 0.01, f"Ψ = {psi.max():.3g} at true {rolls[worst[0]]}°, reference {rolls[worst[1]]}°"
+
+
+def test_the_settling_time_of_the_fig_3_7_sweep_is_when_the_error_last_exceeded_the_threshold():
+    """Level without an added mass never exceeds 1° (settles at 0 s); the added mass's weight tips a level start
+    past 1° for a moment; a 90° start takes longer and ends below 1° for good."""
+    psi, settle = sim.sweep(np.array([0.0]), np.array([0.0]), 0.0, 1.0)
+    assert settle[0, 0] == 0.0 and psi[0, 0] < 1e-12
+    psi, settle = sim.sweep(np.array([0.0, 90.0]), np.array([0.0]), 0.25, 4.0)
+    assert 0.0 < settle[0, 0] < settle[1, 0]
+    assert 0.2 < settle[1, 0] < 4.0 and psi[1, 0] < 1 - math.cos(math.radians(1.0))
+    _psi, coarse = sim.sweep(np.array([90.0]), np.array([0.0]), 0.25, 4.0, threshold_deg=10.0)
+    assert coarse[0, 0] < settle[1, 0]  # a looser threshold is met sooner
