@@ -55,6 +55,7 @@ class Options:
     out: Path  # docs/
     work: Path  # run directories
     quick: bool
+    reuse: Path | None = None  # saved campaign reports (--reuse-campaigns)
 
     @property
     def figures(self) -> Path:
@@ -201,13 +202,30 @@ def fig_6_8(opt: Options) -> Row:
 
 
 def _campaign(opt: Options, name: str, *extra: str) -> tuple[dict, int]:
+    """A campaign's report: run it, or take the one saved in ``--reuse-campaigns`` (``<name>.json``, the
+    campaign.json of an earlier run of this row), so the text can be written again without the 20 min it flies."""
     trials = 10 if opt.quick else 50
+    if opt.reuse is not None and (opt.reuse / f"{name}.json").exists():
+        report = json.loads((opt.reuse / f"{name}.json").read_text())
+        return report, report["trials"]
     res = subprocess.run([FLEET, "--runs-root", str(opt.work / name), "campaign", str(MISSIONS / "single_grasp.yaml"),
                           "--trials", str(trials), "--json", *extra], capture_output=True, text=True)  # fmt: skip
     lines = [line for line in res.stdout.splitlines() if line.startswith('{"event": "campaign"')]
     if not lines:
         raise RuntimeError(f"fleet campaign {' '.join(extra)}: no report\n{res.stdout[-2000:]}{res.stderr[-2000:]}")
-    return json.loads(lines[0]), trials
+    report = json.loads(lines[0])
+    (opt.figures / f"{name}.json").write_text(json.dumps(report, default=str))  # for --reuse-campaigns
+    return report, trials
+
+
+def _paired(report: dict, key: str) -> tuple[str, float]:
+    d = report["paired"]["geopd - feedforward"][key]
+    lo, hi = d["ci95"]
+    return (
+        f"GeoPD − F_ff {100 * d['difference']:+.0f} points, paired 95 % {100 * lo:+.0f} to {100 * hi:+.0f} "
+        f"(GeoPD alone {d['only_first']}, F_ff alone {d['only_second']}; McNemar p = {d['mcnemar_p']:.2g})",
+        lo,
+    )
 
 
 def _rate(r: dict, key: str) -> str:
@@ -229,16 +247,18 @@ def fig_6_12_as_flown(opt: Options) -> Row:
     """The grasp as §6.6 flies it: the descent starts when the approach (6.30) ends, without waiting."""
     report, trials = _campaign(opt, "f612-dissertation", "--set", "steps.2.grasp.settle=false")
     g, f = report["controllers"]["geopd"], report["controllers"]["feedforward"]
+    paired, lo = _paired(report, "first_attempt")
     return Row(
         "Fig. 6.12 (grasp success, §6.6's procedure)", "GeoPD ≈ 80 %, F_ff ≈ 20 % of grasps (two quadrotors, ≥ 10 "
-        "attempts each)", f"first grasp attempt: GeoPD {_rate(g, 'first_attempt')}, F_ff {_rate(f, 'first_attempt')}",
-        f"{trials} trials per controller, paired",
-        f"fleet campaign missions/single_grasp.yaml --trials {trials} --set steps.2.grasp.settle=false",
-        g["first_attempt_ci95"][0] > f["first_attempt_ci95"][1],
+        "attempts each)", f"first grasp attempt: GeoPD {_rate(g, 'first_attempt')}, F_ff {_rate(f, 'first_attempt')}; "
+        f"{paired}", f"{trials} trials per controller, paired",
+        f"fleet campaign missions/single_grasp.yaml --trials {trials} --set steps.2.grasp.settle=false", lo > 0,
         "The grasp descends as soon as the approach ends, as the dissertation's experiments do; each trial in a "
         "real lab's imperfections drawn from its seed (docs/fleet.md), the payload moved by up to 0.3 m and "
-        "turned. Holds when GeoPD's 95 % interval lies above F_ff's (the gap of Fig. 6.12). Missions (by truth): "
-        f"GeoPD {_rate(g, 'success')}, F_ff {_rate(f, 'success')}. Failures: {_failures(report)}.",
+        "turned, the same for both laws. Holds when the paired difference's 95 % interval lies above zero (F_ff "
+        "clearly lower); the two unpaired intervals may still overlap. GeoPD's rate is below the dissertation's 80 %. "
+        f"Missions (by truth): GeoPD {_rate(g, 'success')}, F_ff {_rate(f, 'success')}. Failures: "
+        f"{_failures(report)}.",
     )  # fmt: skip
 
 
@@ -246,12 +266,13 @@ def fig_6_12(opt: Options) -> Row:
     """Skyhook's grasp: the gripper settles above the plate (≤ 2 cm, < 5 cm/s by mocap) before the descent."""
     report, trials = _campaign(opt, "f612")
     g, f = report["controllers"]["geopd"], report["controllers"]["feedforward"]
-    holds = g["success_rate"] >= 0.9 and g["success_ci95"][0] > f["success_ci95"][1]
+    paired, lo = _paired(report, "succeeded")
+    holds = g["success_rate"] >= 0.9 and g["success_ci95"][0] > f["success_ci95"][1] and lo > 0
     return Row(
         "Fig. 6.12 (grasp and carry, Skyhook's procedure)", "GeoPD ≈ 80 %, F_ff ≈ 20 %",
         f"missions (by truth): GeoPD {_rate(g, 'success')}, F_ff {_rate(f, 'success')}; first grasp attempt: "
         f"GeoPD {_rate(g, 'first_attempt')}, F_ff {_rate(f, 'first_attempt')}; attempts per grasp "
-        f"{g['attempts_per_success']:.2f} / {f['attempts_per_success']:.2f}",
+        f"{g['attempts_per_success']:.2f} / {f['attempts_per_success']:.2f}; missions {paired}",
         f"{trials} trials per controller, paired", f"fleet campaign missions/single_grasp.yaml --trials {trials}",
         bool(holds),
         "The shipped grasp step waits for the gripper to settle above the plate, which lets F_ff's undamped swing "
@@ -356,13 +377,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer trials and seeds: to try the script")
     ap.add_argument("--only", help=f"comma-separated rows ({', '.join(ROWS)})")
     ap.add_argument("--out", default=str(ROOT / "docs"), help="where fidelity.md and fidelity/ go")
+    ap.add_argument("--reuse-campaigns", help="a folder of saved campaign reports (fidelity/*.json of an earlier run)")
     args = ap.parse_args()
     names = [n.strip() for n in args.only.split(",")] if args.only else list(ROWS)
     unknown = [n for n in names if n not in ROWS]
     if unknown:
         ap.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
     with tempfile.TemporaryDirectory(prefix="skyhook-fidelity-") as work:
-        opt = Options(Path(args.out), Path(work), args.quick)
+        reuse = Path(args.reuse_campaigns) if args.reuse_campaigns else None
+        opt = Options(Path(args.out), Path(work), args.quick, reuse)
         opt.figures.mkdir(parents=True, exist_ok=True)
         rows, started = [], time.monotonic()
         for name in names:

@@ -75,6 +75,20 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
     return lo, hi
 
 
+def paired_difference(first: list[bool], second: list[bool]) -> dict:
+    """The difference of two success rates over the same trials (paired: the same placements and labs), with its
+    95 % interval (the normal interval of a paired difference of proportions) and McNemar's exact two-sided p
+    from the discordant trials: ``b`` where only the first succeeded, ``c`` where only the second did."""
+    n = len(first)
+    b = sum(x and not y for x, y in zip(first, second, strict=True))
+    c = sum(y and not x for x, y in zip(first, second, strict=True))
+    d = (b - c) / n if n else 0.0
+    half = Z95 * math.sqrt(max(b + c - (b - c) ** 2 / n, 0.0)) / n if n else 1.0
+    k, m = max(b, c), b + c
+    p = min(1.0, 2 * sum(math.comb(m, i) for i in range(k, m + 1)) / 2**m) if m else 1.0
+    return {"difference": d, "ci95": (d - half, d + half), "only_first": b, "only_second": c, "mcnemar_p": p}
+
+
 def execute_trial(controller: str, k: int, cmd: list[str], cpu: int | None = None) -> dict:
     """Run one trial's ``fleet run`` and judge it: its summary, and the payload's rise by the truth log. Runs where
     the trial runs (this machine or a Ray worker), so the truth log is read where it was written."""
@@ -189,6 +203,17 @@ def run_campaign(
             "trials": len(mine), "grasp_attempts": attempts, "grasp_successes": successes,
             "attempts_per_success": attempts / successes if successes else math.inf,
         }  # fmt: skip
+    if len(controllers) > 1:  # each controller against the first, trial by trial
+        by = {c: {r["trial"]: r for r in results if r["controller"] == c} for c in controllers}
+        base = controllers[0]
+        report["paired"] = {
+            f"{base} - {other}": {
+                key: paired_difference([by[base][k][key] for k in sorted(by[base])],
+                                       [by[other][k][key] for k in sorted(by[base])])
+                for key in ("first_attempt", "succeeded")
+            }
+            for other in controllers[1:]
+        }  # fmt: skip
     (root / "campaign.json").write_text(json.dumps(report, indent=1, default=str))
     if as_json:
         print(json.dumps({"event": "campaign", **report}, default=str), flush=True)
@@ -203,6 +228,11 @@ def run_campaign(
                   f"({100 * r['first_attempt_rate']:.0f} %, 95 % {100 * lo:.0f}–{100 * hi:.0f} %); missions "
                   f"{r['succeeded']}/{r['trials']} ({100 * slo:.0f}–{100 * shi:.0f} %); grasps "
                   f"{r['grasp_successes']}/{r['grasp_attempts']} attempts")  # fmt: skip
+        for pair, d in report.get("paired", {}).items():
+            for key, what in (("first_attempt", "first grasp attempt"), ("succeeded", "missions")):
+                lo, hi = d[key]["ci95"]
+                print(f"  {pair}, {what}: {100 * d[key]['difference']:+.0f} points (paired 95 % {100 * lo:+.0f} to "
+                      f"{100 * hi:+.0f}; McNemar p = {d[key]['mcnemar_p']:.2g})")  # fmt: skip
         print(f"  {report['wall_time_s']:.0f} s wall time; {root}")
     return 0
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fleet.campaign import trial_mission, wilson
+from fleet.campaign import paired_difference, trial_mission, wilson
 from groundstation.missions import schema
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -87,3 +87,16 @@ def test_a_campaign_on_a_local_ray_runs_each_controllers_trial_and_judges_it_by_
     while left := subprocess.run(["pgrep", "-af", "ray::|raylet|gcs_server"], capture_output=True, text=True).stdout:
         assert time.monotonic() < deadline, left
         time.sleep(0.5)
+
+
+def test_the_paired_difference_counts_discordant_trials_and_brackets_the_difference():
+    """The Fig. 6.12 campaign of §6.6's procedure (50 paired trials): GeoPD alone succeeded in 15, F_ff alone in 3."""
+    first = [True] * 15 + [False] * 3 + [True] * 11 + [False] * 21
+    second = [False] * 15 + [True] * 3 + [True] * 11 + [False] * 21
+    d = paired_difference(first, second)
+    assert (d["only_first"], d["only_second"]) == (15, 3)
+    assert d["difference"] == pytest.approx(0.24)
+    assert 0.08 < d["ci95"][0] < 0.09 and 0.39 < d["ci95"][1] < 0.40
+    assert d["mcnemar_p"] == pytest.approx(2 * (816 + 153 + 18 + 1) / 2**18)
+    same = paired_difference([True, False] * 5, [True, False] * 5)
+    assert same["difference"] == 0.0 and same["mcnemar_p"] == 1.0
