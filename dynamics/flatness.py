@@ -98,7 +98,8 @@ def _vee(S: np.ndarray) -> np.ndarray:
     )
 
 
-def _moment(att: AttitudeReference, J: np.ndarray) -> np.ndarray:
+def attitude_moment(att: AttitudeReference, J: np.ndarray) -> np.ndarray:
+    """M = J Ω̇ + Ω × J Ω [N·m, body]: the moment that flies the reference attitude."""
     JW = att.Omega @ J.T
     return att.Omega_dot @ J.T + np.cross(att.Omega, JW)
 
@@ -122,7 +123,7 @@ def quadrotor(
         F = F - taylor.from_derivatives(np.asarray(external_force_derivs, dtype=float)[:3])
     att = attitude_from_thrust(F, yaw_derivs)
     d = taylor.to_derivatives(x)
-    return QuadrotorReference(x=d[0], v=d[1], a=d[2], attitude=att, M=_moment(att, params.inertia))
+    return QuadrotorReference(x=d[0], v=d[1], a=d[2], attitude=att, M=attitude_moment(att, params.inertia))
 
 
 def suspended_payload(
@@ -146,7 +147,7 @@ def suspended_payload(
     omega_dot = taylor.diff(omega_series)[0]
     dL = taylor.to_derivatives(xL)
     dQ = taylor.to_derivatives(xQ)
-    quad = QuadrotorReference(x=dQ[0], v=dQ[1], a=dQ[2], attitude=att, M=_moment(att, params.J))
+    quad = QuadrotorReference(x=dQ[0], v=dQ[1], a=dQ[2], attitude=att, M=attitude_moment(att, params.J))
     return SuspendedPayloadReference(
         x_L=dL[0],
         v_L=dL[1],

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dynamics import taylor
-from dynamics.flatness import _moment, attitude_from_thrust
+from dynamics.flatness import attitude_from_thrust, attitude_moment
 from dynamics.flexible_cable import CableParams, CableState
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -108,7 +108,7 @@ def reference(
         R.append(att.R)
         Omega.append(att.Omega)
         f.append(att.f)
-        M.append(_moment(att, p.quad_inertia))
+        M.append(attitude_moment(att, p.quad_inertia))
     d0 = taylor.to_derivatives(xs[0][:3])
     state = CableState(d0[0], d0[1], q0, omega, np.array(R), np.array(Omega))
     return CableReference(state, np.array(f), np.array(M), d0[2], omega_dot, np.array([T[0] for T in Ts]))

@@ -448,6 +448,8 @@ def cmd_world(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from interfaces import config_source  # here, not at the top: the CLIs import lazily
+
     p = argparse.ArgumentParser(prog="fleet", description="Simulated motion-capture lab of cable-suspended quadrotors.")
     p.add_argument("--runs-root", default="runs", help="where run directories live (default ./runs)")
     sub = p.add_subparsers(dest="command", required=True)
@@ -501,8 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--clock", choices=("lockstep", "realtime"), help="default: the mission's, else lockstep")
     r.add_argument("--port-offset", type=int, help="added to every port (default: the first free block)")
     r.add_argument("--controller", choices=("feedforward", "geopd", "vmpc"), help="override the payload controller")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                   help="set a value of the mission file, e.g. --set safety.cbf=false (repeatable)")  # fmt: skip
+    config_source.add_set_option(r)
     r.add_argument("--json", action="store_true", help="progress and the summary as JSON lines")
     r.add_argument(
         "--in-process",
@@ -532,14 +533,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="where trials run: this machine, one per CPU (default), or a Ray cluster (pip install '.[ray]')",
     )
     cp.add_argument("--address", help="the Ray cluster to use (default: start a local one for the campaign)")
-    cp.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        dest="overrides",
-        help="set a value of the mission for every trial (as for fleet run)",
-    )
+    config_source.add_set_option(cp, "the mission for every trial")
     cp.set_defaults(func=cmd_campaign)
 
     w = sub.add_parser("world", help="run the world process (normally started by `fleet up` / `fleet run`)")

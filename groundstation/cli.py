@@ -193,19 +193,14 @@ def _new_run_dir(root: Path, name: str) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from interfaces import config_source  # here, not at the top: the CLIs import lazily
+
     p = argparse.ArgumentParser(prog="groundstation", description=__doc__.splitlines()[0].strip("`: "))
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="fly a mission against running vehicles")
     run.add_argument("mission", help="mission YAML")
     run.add_argument("--fleet", help="the lab: a fleet file or a `fleet up` run's fleet.json (default: the mission's)")
-    run.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        dest="overrides",
-        help="set a value of the mission file, e.g. --set safety.cbf=false (repeatable)",
-    )
+    config_source.add_set_option(run)
     run.add_argument("--run-dir", help="where the run's record goes (default: RUNS_ROOT/<timestamp>-<mission>)")
     run.add_argument("--runs-root", default="runs")
     run.add_argument("--truth-log", help="(simulation) the world's truth log, added to the recording afterwards")

@@ -204,3 +204,10 @@ def _build(node, path, positions, key_positions, problems, file):
         return loader.construct_object(node, deep=True)
     finally:
         loader.dispose()
+
+
+def add_set_option(parser, what: str = "the mission file") -> None:
+    """The ``--set KEY=VALUE`` option (repeatable) of every command that reads a mission, into ``args.overrides``
+    for :meth:`ConfigSource.with_overrides`."""
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help=f"set a value of {what}, e.g. --set safety.cbf=false (repeatable)")  # fmt: skip
