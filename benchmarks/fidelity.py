@@ -2,15 +2,17 @@
 docs/fidelity.md with its figures (docs/fidelity/*.png).
 
 One row per result — Table 3.2, Fig. 3.7, Fig. 4.4–4.7 (VEKF), Fig. 6.8 (F_ff / GeoPD / VMPC), Fig. 6.12 (grasp
-success), Fig. 6.13–6.14 (the plank, full attitude), Fig. 6.15 (CBF), Table 5.2 — each with the dissertation's
-figure (Prasad Kotaru, "Dynamics and control of cable suspended payloads with quadrotors", University of
-California, Berkeley, 2022), ours, the seeds or trials, the command that reproduces it alone, and whether it holds.
-Closed-loop rows are judged by the simulated world's truth (its state at each ground-station tick, or its truth
-log), never by the ground station's estimates. The multi-run rows use ``fleet campaign`` and ``fleet run``.
+success), Fig. 6.13–6.14 (the plank, full attitude), Fig. 6.15 (CBF), Table 5.2, §7.5 (the flexible cable) — each
+with the dissertation's figure (Prasad Kotaru, "Dynamics and control of cable suspended payloads with quadrotors",
+University of California, Berkeley, 2022), ours, the seeds or trials, the command that reproduces it alone, and
+whether it holds. Closed-loop rows are judged by the simulated world's truth (its state at each ground-station tick,
+or its truth log), never by the ground station's estimates. The multi-run rows use ``fleet campaign`` and
+``fleet run``.
 
-Run: ``.venv/bin/python benchmarks/fidelity.py [--quick] [--only ROW,ROW] [--out docs]``; the whole report takes
-about 55 min on this project's 2-core VM (its time is written in the report). ``--quick`` (10 trials, a 10° grid,
-2 seeds) is for trying the script, not for the report.
+Run: ``.venv/bin/python benchmarks/fidelity.py [--quick] [--only ROW,ROW [--merge]] [--out docs]``; the whole report
+takes about 55 min on this project's 2-core VM (its time is written in the report). ``--merge`` runs the named rows
+again and keeps the report's other rows as they were (the report says which rows were run when). ``--quick`` (10
+trials, a 10° grid, 2 seeds) is for trying the script, not for the report.
 """
 
 from __future__ import annotations
@@ -338,14 +340,104 @@ def table_5_2(opt: Options) -> Row:
     )  # fmt: skip
 
 
+def _cable_flight(args: tuple) -> tuple:
+    from fleet import cable_sim
+
+    case, controller, seed, duration = args
+    make = {"two": cable_sim.two_quadrotor_setpoint, "three": cable_sim.three_quadrotor_setpoint,
+            "trajectory": cable_sim.trajectory_case}[case]  # fmt: skip
+    every = 2 if case == "trajectory" else 1
+    f = cable_sim.fly(make(), controller, duration, control_every=every, seed=seed)
+    return case, controller, seed, f.t, f.link_error, f.attitude_error, f.position_error, f.settled_after(1e-3)
+
+
+def section_7_5(opt: Options) -> Row:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    seeds = (0, 1) if opt.quick else (0, 1, 2, 3, 4)
+    jobs = [("two", c, s, 10.0) for c in ("lqr", "ff") for s in seeds]
+    jobs += [("three", "lqr", s, 8.0) for s in seeds[:3]] + [("trajectory", "lqr", s, 8.0) for s in seeds[:2]]
+    flights = {(c, k, s): rest for c, k, s, *rest in _parallel(_cable_flight, jobs, processes=True)}
+
+    def settle(case, ctl):
+        return [flights[(case, ctl, s)][4] for s in seeds if (case, ctl, s) in flights]
+
+    def late(case, ctl, after):
+        return [float(f[1][f[0] >= after].max()) for key, f in flights.items() if key[:2] == (case, ctl)]
+
+    two, three, traj = settle("two", "lqr"), settle("three", "lqr"), settle("trajectory", "lqr")
+    ff_late, lqr_late = min(late("two", "ff", 5.0)), max(late("two", "lqr", 5.0))
+    x0_traj = max(float(f[3][f[0] >= 4.0].max()) for key, f in flights.items() if key[0] == "trajectory")
+    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for ctl, colour in (("lqr", "C0"), ("ff", "C3")):
+        for s in seeds:
+            t, psi_q = flights[("two", ctl, s)][:2]
+            ax.semilogy(t, np.maximum(psi_q, 1e-9), color=colour, lw=0.8, label=ctl if s == seeds[0] else None)
+    ax.axhline(1e-3, color="0.5", ls="--", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("Ψ_q (7.27), worst link")
+    ax.set_title("§7.5 (i): two quadrotors, 10 links — LQR against steady-state feed-forward")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    FigureCanvasAgg(fig)
+    fig.savefig(opt.figures / "fig_7_3.png", dpi=120)
+    holds = max(two + three + traj) < 5.0 and ff_late > 10 * lqr_late and ff_late > 1e-3 and x0_traj < 0.01
+    return Row(
+        "§7.5, Fig. 7.3–7.5 (flexible cable, LQR)", "errors converge with the LQR (setpoint with 2 and 3 quadrotors, "
+        "§7.5's flat trajectory); feed-forward position control leaves the cable oscillating",
+        f"Ψ_q, Ψ_R below 1e-3 after {max(two):.1f} s (2 quadrotors), {max(three):.1f} s (3), {max(traj):.1f} s "
+        f"(trajectory, x_0 within {x0_traj * 100:.1f} cm after 4 s); feed-forward Ψ_q still ≥ {ff_late:.3f} after "
+        f"5 s (LQR ≤ {lqr_late:.1e})",
+        f"seeds {', '.join(map(str, seeds))} (2 quadrotors), {len(three)} (3), {len(traj)} (trajectory)",
+        "pytest tests/groundstation/test_cable_lqr.py",
+        holds,
+        "In one process (fleet/cable_sim.py): the nonlinear cable of §7.2 with the quadrotors' attitudes, RK4 at "
+        "5 ms, every link turned up to 0.25 rad off the reference (0.15 rad and x_0 10 cm for the trajectory) in a "
+        "random direction per seed; §7.5's weights. The three-quadrotor setpoint is ours (the dissertation gives "
+        "none). Holds when every LQR flight settles below 1e-3 within 5 s, x_0 tracks the trajectory within 1 cm, "
+        "and feed-forward's Ψ_q after 5 s is above 1e-3 and ten times the LQR's.",
+        ["fig_7_3.png"],
+    )  # fmt: skip
+
+
 ROWS: dict[str, Callable[[Options], Row]] = {
     "table_3_2": table_3_2, "fig_3_7": fig_3_7, "fig_4_4_to_4_7": fig_4_4_to_4_7, "fig_6_8": fig_6_8,
     "fig_6_12_as_flown": fig_6_12_as_flown, "fig_6_12": fig_6_12, "fig_6_13_14": fig_6_13_14, "fig_6_15": fig_6_15,
-    "table_5_2": table_5_2,
+    "table_5_2": table_5_2, "section_7_5": section_7_5,
 }  # fmt: skip
 
 
-def write_report(rows: list[Row], opt: Options, total_s: float) -> Path:
+def read_report(path: Path) -> tuple[list[Row], list[str]]:
+    """The rows of a report this script wrote (its table and notes), and the header lines before the table."""
+    lines = path.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| result |"))
+    rows: list[Row] = []
+    for line in lines[start + 2 :]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        result, dissertation, ours, runs, holds, command = cells
+        rows.append(Row(result, dissertation, ours, runs, command.strip("`"), holds == "yes"))
+    by_result = {r.result: r for r in rows}
+    current = None
+    for line in lines:
+        if line.startswith("- **") and "** (" in line:
+            name, rest = line[4:].split("** (", 1)
+            seconds, notes = rest.split(" s): ", 1)
+            current = by_result.get(name)
+            if current is not None:
+                current.seconds, current.notes = float(seconds), notes
+        elif current is not None and line.strip().startswith("![") and "](fidelity/" in line:
+            current.figures.append(line.split("](fidelity/", 1)[1].rstrip(")"))
+    header = [line for line in lines[:start] if line.startswith("The ") or line.startswith("Generated ")]
+    return rows, header
+
+
+def write_report(rows: list[Row], opt: Options, total_s: float, kept: list[str] | None = None) -> Path:
+    """The report; ``kept`` are the earlier report's header lines (--merge): its generation line stays, and a line
+    says which rows were run again now."""
     lines = [
         "# Fidelity: the dissertation's results in the emulator, judged by truth",
         "",
@@ -354,8 +446,14 @@ def write_report(rows: list[Row], opt: Options, total_s: float) -> Path:
         "reproduced in Skyhook's emulated lab and judged by the simulated world's ground truth, with the command "
         "that reproduces it alone.",
         "",
-        f"Generated {time.strftime('%Y-%m-%d')} on this project's VM (2 vCPU AMD EPYC, Python "
-        f"{sys.version.split()[0]}) in {total_s / 60:.1f} min{' (--quick: not the report)' if opt.quick else ''}.",
+        *(
+            kept
+            or [
+                f"Generated {time.strftime('%Y-%m-%d')} on this project's VM (2 vCPU AMD EPYC, Python "
+                f"{sys.version.split()[0]}) in {total_s / 60:.1f} min"
+                f"{' (--quick: not the report)' if opt.quick else ''}."
+            ]
+        ),
         "",
         "| result | dissertation | ours | runs | holds | command |",
         "|---|---|---|---|---|---|",
@@ -378,6 +476,7 @@ def main() -> None:
     ap.add_argument("--only", help=f"comma-separated rows ({', '.join(ROWS)})")
     ap.add_argument("--out", default=str(ROOT / "docs"), help="where fidelity.md and fidelity/ go")
     ap.add_argument("--reuse-campaigns", help="a folder of saved campaign reports (fidelity/*.json of an earlier run)")
+    ap.add_argument("--merge", action="store_true", help="keep the other rows of the existing report (with --only)")
     args = ap.parse_args()
     names = [n.strip() for n in args.only.split(",")] if args.only else list(ROWS)
     unknown = [n for n in names if n not in ROWS]
@@ -395,7 +494,16 @@ def main() -> None:
             rows.append(row)
             print(f"{row.result}: {row.ours} — {'holds' if row.holds else 'DOES NOT HOLD'} ({row.seconds:.0f} s)",
                   flush=True)  # fmt: skip
-        path = write_report(rows, opt, time.monotonic() - started)
+        kept = None
+        if args.merge and (opt.out / "fidelity.md").exists():
+            old, header = read_report(opt.out / "fidelity.md")
+            fresh = {r.result: r for r in rows}
+            merged = [fresh.pop(r.result, r) for r in old] + list(fresh.values())  # a new row goes last
+            again = ", ".join(f"{r.result} ({r.seconds:.0f} s)" for r in rows)
+            kept = [*(h for h in header if not h.startswith("Rows run again")),
+                    f"Rows run again on {time.strftime('%Y-%m-%d')}, the others kept: {again}."]  # fmt: skip
+            rows = merged
+        path = write_report(rows, opt, time.monotonic() - started, kept)
     print(f"\n{path} ({math.fsum(r.seconds for r in rows) / 60:.1f} min)")
 
 

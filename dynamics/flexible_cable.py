@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from dynamics.quadrotor import GRAVITY
 
@@ -42,13 +43,17 @@ class CableParams:
     masses: np.ndarray  # (n + 1,) kg, m_k at joint k
     lengths: np.ndarray  # (n,) m, l_i of link i (x_{i−1} → x_i)
     attached: tuple[int, ...]  # I, increasing joint indices
-    quad_mass: float = 0.85  # kg, m_Q of each quadrotor
+    quad_mass: float | np.ndarray = 0.85  # kg, m_Q of every quadrotor, or one per quadrotor in the order of I
     quad_inertia: np.ndarray = field(default_factory=lambda: np.diag([0.0557, 0.0557, 0.1050]))  # kg·m², §7.5
     tethered: bool = False  # x_0 fixed at the origin (Remark 7.4)
     g: float = GRAVITY
 
     def __post_init__(self):
         object.__setattr__(self, "masses", np.asarray(self.masses, dtype=float))
+        if np.ndim(self.quad_mass) != 0:
+            object.__setattr__(self, "quad_mass", np.asarray(self.quad_mass, dtype=float))
+            if self.quad_mass.shape != (len(self.attached),):
+                raise ValueError(f"one quadrotor mass per attachment {self.attached}, not {self.quad_mass.shape}")
         object.__setattr__(self, "lengths", np.asarray(self.lengths, dtype=float))
         n = len(self.lengths)
         if self.masses.shape != (n + 1,):
@@ -57,6 +62,7 @@ class CableParams:
             raise ValueError(f"attachment indices must be increasing joints of 0…{n}: {self.attached}")
         if self.tethered and 0 in self.attached:
             raise ValueError("a tethered cable's joint 0 is the tether, not a quadrotor")
+        object.__setattr__(self, "_mass_matrix", _mass_matrix(self.net_masses, self.lengths))
 
     @property
     def n(self) -> int:
@@ -106,14 +112,14 @@ class CableState:
 
 def mass_matrix(p: CableParams) -> tuple[float, np.ndarray, np.ndarray]:
     """(M_00, M_0i (n,), M_ij (n, n)) of (7.12); they depend on the masses and lengths only (the q_i enter through
-    the projections of the equations of motion)."""
-    m = p.net_masses
+    the projections of the equations of motion), so each CableParams computes them once."""
+    return p._mass_matrix
+
+
+def _mass_matrix(m: np.ndarray, l: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     tail = np.cumsum(m[::-1])[::-1]  # tail[k] = Σ_{k' ≥ k} m̄_k'
-    l = p.lengths
-    idx = np.arange(1, p.n + 1)
-    M0 = l * tail[idx]
-    Mij = np.outer(l, l) * tail[np.maximum.outer(idx, idx)]
-    return float(tail[0]), M0, Mij
+    idx = np.arange(1, len(l) + 1)
+    return float(tail[0]), l * tail[idx], np.outer(l, l) * tail[np.maximum.outer(idx, idx)]
 
 
 def positions(x0: np.ndarray, q: np.ndarray, p: CableParams) -> np.ndarray:
@@ -127,48 +133,95 @@ def velocities(v0: np.ndarray, q: np.ndarray, omega: np.ndarray, p: CableParams)
     return np.vstack([v0, v0 + np.cumsum(p.lengths[:, None] * qdot, axis=0)])
 
 
+def thrust_vectors(s: CableState, f: np.ndarray) -> np.ndarray:
+    """(n_Q, 3) F_j = f_j R_j e₃ [N] for thrusts ``f`` (n_Q,) [N] in the order of I."""
+    return np.asarray(f, dtype=float)[:, None] * s.R[:, :, 2]
+
+
 def joint_forces(s: CableState, f: np.ndarray, p: CableParams) -> np.ndarray:
     """(n + 1, 3) u_k = −m̄_k g e₃ + f_k R_k e₃ 1_k [N], ``f`` the thrusts (n_Q,) [N] in the order of I."""
+    return forces_on_joints(thrust_vectors(s, f), p)
+
+
+def forces_on_joints(F: np.ndarray, p: CableParams) -> np.ndarray:
+    """(n + 1, 3) u_k = −m̄_k g e₃ + F_k 1_k [N] for the quadrotors' thrust vectors ``F`` (n_Q, 3) [N, world]."""
     u = -p.net_masses[:, None] * p.g * E3
-    for j, k in enumerate(p.attached):
-        u[k] += f[j] * s.R[j][:, 2]
+    u[list(p.attached)] += F
     return u
 
 
 def accelerations(s: CableState, f: np.ndarray, p: CableParams) -> tuple[np.ndarray, np.ndarray]:
-    """(a_0 (3,), ω̇ (n, 3)) from the equations of motion for thrusts ``f`` (n_Q,) [N]; a_0 = 0 when tethered.
+    """(a_0 (3,), ω̇ (n, 3)) from the equations of motion for thrusts ``f`` (n_Q,) [N]; a_0 = 0 when tethered."""
+    return accelerations_under(s, thrust_vectors(s, f), p)
+
+
+def accelerations_under(s: CableState, F: np.ndarray, p: CableParams) -> tuple[np.ndarray, np.ndarray]:
+    """(a_0 (3,), ω̇ (n, 3)) under the quadrotors' thrust vectors ``F`` (n_Q, 3) [N, world] (the R_j of ``s`` are
+    not used): the cable with attitude as a fast inner loop, as §6.2 treats the payload–cable subsystem.
 
     One linear solve in z = [a_0, τ_1 … τ_n], τ_i = ω̇_i × q_i the tangential part of q̈_i: each link's block is
     its equation projected on T_{q_i}S² plus q_i q_iᵀ τ_i = 0, which pins the normal direction the projection
     leaves free."""
-    n = p.n
-    M00, M0, Mij = mass_matrix(p)
-    u = joint_forces(s, f, p)
-    u_tail = np.cumsum(u[::-1], axis=0)[::-1]  # Σ_{k ≥ i} u_k
-    w2 = np.einsum("ij,ij->i", s.omega, s.omega)
-    centripetal = w2[:, None] * s.q  # q̈_i = τ_i − ‖ω_i‖² q_i
-    off = 0 if p.tethered else 3
-    A = np.zeros((off + 3 * n, off + 3 * n))
-    b = np.zeros(off + 3 * n)
-    qq = np.einsum("ia,ib->iab", s.q, s.q)
-    P = np.eye(3) - qq  # (n, 3, 3) projections on T_{q_i}S²
-    # block (i, j) = M_ij P_i, plus q_i q_iᵀ on the diagonal
-    blocks = Mij[:, :, None, None] * P[:, None, :, :]
-    blocks[np.arange(n), np.arange(n)] += qq
-    A[off:, off:] = blocks.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
-    # link i + 1 moves joints i + 1 … n
-    rhs = p.lengths[:, None] * u_tail[1:] + Mij @ centripetal
-    b[off:] = np.einsum("iab,ib->ia", P, rhs).ravel()
-    if not p.tethered:
-        A[0:3, 0:3] = M00 * np.eye(3)
-        A[0:3, 3:] = np.kron(M0[None, :], np.eye(3))
-        A[3:, 0:3] = (M0[:, None, None] * P).reshape(3 * n, 3)
-        b[0:3] = u_tail[0] + M0 @ centripetal
+    A, b = _system(s, forces_on_joints(F, p), p)
     z = np.linalg.solve(A, b)
+    off = 0 if p.tethered else 3
     a0 = np.zeros(3) if p.tethered else z[0:3]
-    tau = z[off:].reshape(n, 3)
-    omega_dot = np.cross(s.q, tau)  # q × (ω̇ × q) = ω̇, as ω̇ ⊥ q
+    tau = z[off:].reshape(p.n, 3)
+    omega_dot = _cross(s.q, tau)  # q × (ω̇ × q) = ω̇, as ω̇ ⊥ q
     return a0, omega_dot
+
+
+def _system(s: CableState, u: np.ndarray, p: CableParams) -> tuple[np.ndarray, np.ndarray]:
+    """The linear system A z = b of :func:`accelerations_under` for joint forces ``u`` (n + 1, 3) [N]."""
+    M00, M0, Mij = mass_matrix(p)
+    size = (0 if p.tethered else 3) + 3 * p.n
+    A, b = np.zeros((size, size)), np.zeros(size)
+    _assemble(np.ascontiguousarray(s.q), np.ascontiguousarray(s.omega), u, p.lengths, M00, M0, Mij, p.tethered, A, b)
+    return A, b
+
+
+@njit(cache=True)
+def _assemble(q, omega, u, lengths, M00, M0, Mij, tethered, A, b):
+    """Fill A (zeroed) and b: link i's rows are M_ij P_i (+ q_i q_iᵀ on the diagonal) against τ_j and M_0i P_i
+    against a_0, right-hand side P_i (l_i Σ_{k≥i} u_k + Σ_j M_ij ‖ω_j‖² q_j); a_0's rows M_00 a_0 + Σ_i M_0i τ_i =
+    Σ_k u_k + Σ_i M_0i ‖ω_i‖² q_i (compiled: numpy's per-call cost dominated the step at n = 10)."""
+    n = q.shape[0]
+    off = 0 if tethered else 3
+    tail = np.zeros((n + 2, 3))  # tail[k] = Σ_{k' ≥ k} u_k'
+    for k in range(n, -1, -1):
+        for a in range(3):
+            tail[k, a] = tail[k + 1, a] + u[k, a]
+    c = np.empty((n, 3))  # ‖ω_i‖² q_i
+    for i in range(n):
+        w2 = omega[i, 0] ** 2 + omega[i, 1] ** 2 + omega[i, 2] ** 2
+        for a in range(3):
+            c[i, a] = w2 * q[i, a]
+    for i in range(n):
+        r = np.empty(3)
+        for a in range(3):
+            acc = lengths[i] * tail[i + 1, a]
+            for j in range(n):
+                acc += Mij[i, j] * c[j, a]
+            r[a] = acc
+        qr = q[i, 0] * r[0] + q[i, 1] * r[1] + q[i, 2] * r[2]
+        row = off + 3 * i
+        for a in range(3):
+            b[row + a] = r[a] - q[i, a] * qr
+            for bb in range(3):
+                P = (1.0 if a == bb else 0.0) - q[i, a] * q[i, bb]
+                for j in range(n):
+                    A[row + a, off + 3 * j + bb] = Mij[i, j] * P
+                A[row + a, off + 3 * i + bb] += q[i, a] * q[i, bb]
+                if not tethered:
+                    A[row + a, bb] = M0[i] * P
+    if not tethered:
+        for a in range(3):
+            A[a, a] = M00
+            acc = tail[0, a]
+            for i in range(n):
+                A[a, 3 + 3 * i + a] = M0[i]
+                acc += M0[i] * c[i, a]
+            b[a] = acc
 
 
 def joint_accelerations(s: CableState, f: np.ndarray, p: CableParams) -> np.ndarray:
@@ -182,10 +235,11 @@ def derivative(y: np.ndarray, f: np.ndarray, M: np.ndarray, p: CableParams) -> n
     """ẏ of the packed state for thrusts ``f`` (n_Q,) [N] and body moments ``M`` (n_Q, 3) [N·m]."""
     s = CableState.unpack(y, p)
     a0, omega_dot = accelerations(s, f, p)
-    qdot = np.cross(s.omega, s.q)
+    qdot = _cross(s.omega, s.q)
     J = p.quad_inertia
-    R_dot = np.array([R @ _hat(W) for R, W in zip(s.R, s.Omega, strict=True)]).reshape(-1, 3, 3)
-    W_dot = np.linalg.solve(J, (np.asarray(M) - np.cross(s.Omega, s.Omega @ J.T)).T).T.reshape(-1, 3)
+    W = s.Omega
+    R_dot = np.einsum("jab,jbc->jac", s.R, _hat_rows(W))
+    W_dot = np.linalg.solve(J, (np.asarray(M) - _cross(W, W @ J.T)).T).T
     v0 = np.zeros(3) if p.tethered else s.v0
     return np.concatenate([v0, a0, qdot.ravel(), omega_dot.ravel(), R_dot.ravel(), W_dot.ravel()])
 
@@ -218,8 +272,21 @@ def hanging(p: CableParams, x0: np.ndarray | None = None) -> CableState:
                       np.tile(np.eye(3), (nq, 1, 1)), np.zeros((nq, 3)))  # fmt: skip
 
 
-def _hat(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+def _hat_rows(w: np.ndarray) -> np.ndarray:
+    """(k, 3, 3) w_j^× for rows w (k, 3)."""
+    out = np.zeros((w.shape[0], 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b for (k, 3) arrays (np.cross costs ~30 µs a call here)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def _nearest_rotation(R: np.ndarray) -> np.ndarray:

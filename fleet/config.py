@@ -17,6 +17,7 @@ Loading from YAML with file/line positions is :func:`fleet.fleet_file.load`.
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Annotated
 
@@ -109,7 +110,7 @@ class Vehicle(lab.Vehicle):
     airframe: Airframe = Airframe()
     imu: Imu = Imu()
     cable: Cable = Cable()
-    gripper: Gripper = Gripper()
+    gripper: Gripper | None = Gripper()  # None: no cable and gripper (a hose holder)
     initial: Pose
     mavlink: MavlinkPorts = MavlinkPorts()
     params: dict[str, float] = Field(default_factory=dict)  # firmware parameter overrides
@@ -131,6 +132,19 @@ class Obstacle(Strict):
     size: tuple[Positive, Positive, Positive]  # m, full extents
     position: Vec3  # m, centre
     yaw_deg: float = 0.0
+
+
+class HoseHolder(lab.HoseHolder):
+    model_config = STRICT
+
+
+class Hose(lab.Hose):
+    model_config = STRICT
+    held_by: list[HoseHolder] = Field(min_length=1)
+    radius: Positive = 0.015  # m, each joint's collision sphere (it touches the ground and obstacles, not vehicles)
+    # N·s/m on each joint's velocity (and N·m·s/rad on its spin): a real hose's air drag and internal friction,
+    # lumped; the ground station's model has none. Without it the chain's upper modes ring for ever.
+    damping: NonNegative = 0.02
 
 
 class Mocap(lab.Mocap):
@@ -167,6 +181,7 @@ class World(lab.World):
     ground_friction: Positive = 0.8
     obstacles: list[Obstacle] = Field(default_factory=list)
     payloads: list[Payload] = Field(default_factory=list)
+    hoses: list[Hose] = Field(default_factory=list)
     mocap: Mocap = Mocap()
     faults: list[Fault] = Field(default_factory=list)
     imperfections: Imperfections | None = None  # None: the lab is exactly as listed
@@ -198,10 +213,14 @@ def check(cfg: FleetConfig) -> list[tuple[tuple, str]]:
             seen[name] = path
 
     for i, v in enumerate(cfg.vehicles):
-        if v.name not in seen:  # a duplicate vehicle name is reported once, not again for its gripper
+        if v.name not in seen and v.gripper is not None:  # a duplicate name is reported once, not for its gripper
             unique(f"{v.name}_gripper", ("vehicles", i, "name"))
         unique(v.name, ("vehicles", i, "name"))
-        c, g, a = v.cable, v.gripper, v.airframe
+        c, g = v.cable, v.gripper
+        problems += _lift_problems(i, v, 0.0 if g is None else g.mass)
+        problems += _firmware_problems(i, v)
+        if g is None:
+            continue
         if c.length > 5.0:
             problems.append(
                 (("vehicles", i, "cable", "length"), f"a {c.length} m cable is longer than the lab allows (≤ 5 m)")
@@ -216,32 +235,7 @@ def check(cfg: FleetConfig) -> list[tuple[tuple, str]]:
                     f"the gripper starts {start_gap:.2f} m from the cable attachment, beyond the {c.length} m cable",
                 )
             )
-        lift = 4 * a.motor.max_thrust
-        weight = (a.mass + g.mass) * GRAVITY
-        if lift < 1.2 * weight:
-            problems.append(
-                (
-                    ("vehicles", i, "airframe", "motor", "max_thrust"),
-                    f"4 × {a.motor.max_thrust} N cannot lift {a.mass + g.mass:.2f} kg with margin "
-                    "(need ≥ 1.2 × weight)",
-                )
-            )
-        if a.motor.max_thrust > a.motor.thrust_coefficient * 1e8:
-            problems.append((("vehicles", i, "airframe", "motor"), "max_thrust needs a rotor speed above 10 000 rad/s"))
-        if v.mavlink.profile != "px4":
-            problems.append(
-                (
-                    ("vehicles", i, "mavlink", "profile"),
-                    f"a simulated vehicle speaks the px4 profile (vehicle_fw); "
-                    f"{v.mavlink.profile!r} is for real vehicles",
-                )
-            )
-        for key, value in v.params.items():
-            spec = SPEC_BY_NAME.get(key)
-            if spec is None:
-                problems.append((("vehicles", i, "params", key), f"unknown firmware parameter {key!r}"))
-            elif (reason := spec.check(value)) is not None:
-                problems.append((("vehicles", i, "params", key), reason))
+    problems += _hose_problems(cfg)
     for j, p in enumerate(cfg.world.payloads):
         unique(p.name, ("world", "payloads", j, "name"))
         plate_names = set()
@@ -283,6 +277,118 @@ def check(cfg: FleetConfig) -> list[tuple[tuple, str]]:
     for k, f in enumerate(cfg.world.faults):
         problems += faults.fault_problems(f.kind, f, ("world", "faults", k), known, vehicles)
     return problems
+
+
+def _lift_problems(i: int, v: Vehicle, carried: float) -> list[tuple[tuple, str]]:
+    """The vehicle can lift itself and ``carried`` [kg] with a 20 % margin, with a rotor speed it can reach."""
+    a = v.airframe
+    problems = []
+    if 4 * a.motor.max_thrust < 1.2 * (a.mass + carried) * GRAVITY:
+        problems.append((("vehicles", i, "airframe", "motor", "max_thrust"),
+                         f"4 × {a.motor.max_thrust} N cannot lift {a.mass + carried:.2f} kg with margin "
+                         "(need ≥ 1.2 × weight)"))  # fmt: skip
+    if a.motor.max_thrust > a.motor.thrust_coefficient * 1e8:
+        problems.append((("vehicles", i, "airframe", "motor"), "max_thrust needs a rotor speed above 10 000 rad/s"))
+    return problems
+
+
+def _firmware_problems(i: int, v: Vehicle) -> list[tuple[tuple, str]]:
+    problems = []
+    if v.mavlink.profile != "px4":
+        problems.append((("vehicles", i, "mavlink", "profile"),
+                         f"a simulated vehicle speaks the px4 profile (vehicle_fw); {v.mavlink.profile!r} is for "
+                         "real vehicles"))  # fmt: skip
+    for key, value in v.params.items():
+        spec = SPEC_BY_NAME.get(key)
+        if spec is None:
+            problems.append((("vehicles", i, "params", key), f"unknown firmware parameter {key!r}"))
+        elif (reason := spec.check(value)) is not None:
+            problems.append((("vehicles", i, "params", key), reason))
+    return problems
+
+
+def _hose_problems(cfg: FleetConfig) -> list[tuple[tuple, str]]:
+    """The shared hose checks (interfaces.lab.hose_problems), then the simulated lab's: each hose reaches between
+    its held joints' vehicles (and its tether) as they start, and each holder can lift the whole hose with itself."""
+    problems = lab.hose_problems(cfg)
+    if problems:
+        return problems
+    for h_i, h in enumerate(cfg.world.hoses):
+        anchors = hose_anchors(cfg, h)
+        for (j0, p0), (j1, p1) in itertools.pairwise(anchors):
+            # laid on the ground between them, climbing to each anchor (hose_initial_positions)
+            gap = float(np.linalg.norm(p1[:2] - p0[:2])) + abs(p0[2] - h.radius) + abs(p1[2] - h.radius)
+            if gap > 0.999 * (j1 - j0) * h.link_length:
+                problems.append((("world", "hoses", h_i, "held_by"),
+                                 f"joints {j0} and {j1} start {gap:.2f} m apart (along the ground), more than the "
+                                 f"{(j1 - j0) * h.link_length:.2f} m of hose between them"))  # fmt: skip
+        for k, holder in enumerate(h.held_by):
+            i = next(i for i, x in enumerate(cfg.vehicles) if x.name == holder.vehicle)
+            for _path, msg in _lift_problems(i, cfg.vehicles[i], h.mass):
+                problems.append((("world", "hoses", h_i, "held_by", k), f"{holder.vehicle}: {msg}"))
+    return problems
+
+
+def hose_anchors(cfg: FleetConfig, h: Hose) -> list[tuple[int, np.ndarray]]:
+    """(joint, start position [m]) of every pinned joint of hose ``h`` in joint order: the tether and each holder
+    vehicle's initial centre of mass."""
+    out = [(0, np.array(h.tether, dtype=float))] if h.tether is not None else []
+    for holder in h.holders:
+        v = next(x for x in cfg.vehicles if x.name == holder.vehicle)
+        out.append((holder.joint, np.array(v.initial.position, dtype=float)))
+    return out
+
+
+def hose_initial_positions(cfg: FleetConfig, h: Hose) -> np.ndarray:
+    """(links + 1, 3) joint positions at the start [m]: each pinned joint at its anchor (hose_anchors), and between
+    two anchors the joints evenly spaced along a path that drops from the first anchor to the ground, runs on the
+    ground along a circular arc (bulging to the left of the chord) and climbs to the second; the path is 0.1 %
+    shorter than the hose, so every link is just slack and the layout rests."""
+    anchors = hose_anchors(cfg, h)
+    out = np.zeros((h.links + 1, 3))
+    for (j0, p0), (j1, p1) in itertools.pairwise(anchors):
+        m = j1 - j0
+        total = 0.999 * m * h.link_length
+        drop, rise = max(p0[2] - h.radius, 0.0), max(p1[2] - h.radius, 0.0)
+        ground = _ground_arc(p0[:2], p1[:2], total - drop - rise)
+        for s in range(1, m):
+            d = total * s / m  # path length from the first anchor
+            if d <= drop:
+                out[j0 + s] = [p0[0], p0[1], p0[2] - d]
+            elif d >= total - rise:
+                out[j0 + s] = [p1[0], p1[1], p1[2] - (total - d)]
+            else:
+                out[j0 + s] = [*ground(d - drop), h.radius]
+        out[j0], out[j1] = p0, p1
+    return out
+
+
+def _ground_arc(a: np.ndarray, b: np.ndarray, length: float):
+    """s ↦ the point at arc length s [m] of the circular arc of ``length`` from a to b (straight if it fits)."""
+    chord = b - a
+    D = float(np.linalg.norm(chord))
+    u = chord / D if D > 1e-9 else np.array([1.0, 0.0])
+    left = np.array([-u[1], u[0]])
+    theta = math.pi * 0.999 if D < 1e-9 else _arc_half_angle(length / D)
+    if theta < 1e-6:
+        return lambda s: a + u * s
+    r = length / (2 * theta)
+    centre = a + chord / 2 - left * r * math.cos(theta)
+    return lambda s: centre + r * (u * math.sin(-theta + s / r) + left * math.cos(-theta + s / r))
+
+
+def _arc_half_angle(ratio: float) -> float:
+    """θ ∈ [0, π) with θ / sin θ = ratio ≥ 1."""
+    if ratio <= 1.0 + 1e-12:
+        return 0.0
+    lo, hi = 0.0, math.pi * (1 - 1e-9)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if mid / math.sin(mid) < ratio:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def _gripper_start_distance(v: Vehicle) -> float:

@@ -68,8 +68,9 @@ class FaultEngine:
         for v in cfg.vehicles:
             a, b, c = v.airframe.size
             areas[v.name] = max(a * b, a * c, b * c)
-            g = v.gripper.size
-            areas[f"{v.name}_gripper"] = max(g[0] * g[1], g[0] * g[2], g[1] * g[2])
+            if v.gripper is not None:
+                g = v.gripper.size
+                areas[f"{v.name}_gripper"] = max(g[0] * g[1], g[0] * g[2], g[1] * g[2])
         for p in cfg.world.payloads:
             a, b, c = p.dimensions
             areas[p.name] = max(a * b, a * c, b * c)

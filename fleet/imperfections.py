@@ -63,11 +63,13 @@ def realise(cfg: FleetConfig) -> TrueLab:
     for v in doc["vehicles"]:
         dl = float(_truncated(rng, imp.cable_length))
         eg, ea = (float(x) for x in _truncated(rng, np.array([imp.gripper_mass, imp.airframe_mass]), 2))
-        v["cable"]["length"] += dl
-        v["gripper"]["mass"] *= 1 + eg
+        v["cable"]["length"] += dl  # drawn for every vehicle, so a hose holder leaves the others' draws unchanged
+        if v["gripper"] is not None:
+            v["gripper"]["mass"] *= 1 + eg
         v["airframe"]["mass"] *= 1 + ea
         drawn["vehicles"][v["name"]] = {
-            "cable_length_m": v["cable"]["length"], "cable_error_m": dl, "gripper_mass_kg": v["gripper"]["mass"],
+            "cable_length_m": v["cable"]["length"], "cable_error_m": dl,
+            "gripper_mass_kg": v["gripper"]["mass"] if v["gripper"] is not None else None,
             "airframe_mass_kg": v["airframe"]["mass"],
         }  # fmt: skip
     rotor_scale = 1 + _truncated(rng, imp.rotor_thrust, (n, 4))

@@ -10,6 +10,12 @@ Per payload: a free body (box, or a triangular prism mesh) with its steel plates
 Per (vehicle, payload): an inactive weld equality that the electromagnet switches on at run time.
 Obstacles are static boxes. Ground: a plane at z = 0.
 
+Per hose (dissertation §7.2's lumped-mass cable): a free point-mass body per joint (a small sphere that touches the
+ground and obstacles but not the vehicles: collision bit 2, which the ground and obstacles share), and per link a
+spatial tendon limited to [0, l_i] like the cables — taut under the hose's weight, slack when it lies on the ground.
+A holder's centre of mass is its joint (a connect equality at the vehicle's origin, as stiff as a weld), a tether a
+connect to the world. A vehicle without a gripper (``gripper: null``) has no gripper body, cable or welds.
+
 Cable softness: the tendon limit uses solreflimit = (4 ms, damping ratio 1) with the default impedance; at the
 1600 Hz physics step this keeps the cable's stretch under a hanging load at ~0.02 mm per 100 g (documented and
 tested: under 2 mm at nominal load).
@@ -21,7 +27,7 @@ import math
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from fleet.config import FleetConfig, Payload, gripper_initial_position
+from fleet.config import FleetConfig, Hose, Payload, gripper_initial_position, hose_initial_positions
 
 CABLE_SOLREF = (0.004, 1.0)  # s, damping ratio of the tendon limit
 MAGNET_THICKNESS = 0.004  # m, the face slab at the bottom of the gripper
@@ -75,6 +81,15 @@ class Names:
         return f"{self.vehicle}_holds_{payload}"
 
 
+def hose_joint_site(hose: str, k: int) -> str:
+    return f"{hose}_{k}_site"
+
+
+def hose_link(hose: str, i: int) -> str:
+    """The tendon of link i (1 … n), from joint i − 1 to joint i."""
+    return f"{hose}_link{i}"
+
+
 def plate_geom(payload: str, plate: str) -> str:
     return f"{payload}/{plate}"
 
@@ -108,7 +123,11 @@ def build(cfg: FleetConfig, timestep: float) -> str:
       <body name={quoteattr(n.added)} pos="0 0 0"><inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/></body>
     </body>"""
         )
+        sensors.append(f"<gyro name={quoteattr(n.vehicle + '_gyro')} site={quoteattr(n.imu)}/>")
+        sensors.append(f"<accelerometer name={quoteattr(n.vehicle + '_accel')} site={quoteattr(n.imu)}/>")
         g = v.gripper
+        if g is None:
+            continue
         gx, gy, gz = (s / 2 for s in g.size)
         gpos = gripper_initial_position(v)
         bodies.append(
@@ -129,8 +148,6 @@ def build(cfg: FleetConfig, timestep: float) -> str:
       <site site={quoteattr(n.attach)}/><site site={quoteattr(n.gripper_attach)}/>
     </spatial>"""
         )
-        sensors.append(f"<gyro name={quoteattr(n.vehicle + '_gyro')} site={quoteattr(n.imu)}/>")
-        sensors.append(f"<accelerometer name={quoteattr(n.vehicle + '_accel')} site={quoteattr(n.imu)}/>")
         for p in cfg.world.payloads:
             welds.append(
                 f"<weld name={quoteattr(n.weld(p.name))} body1={quoteattr(n.gripper)} body2={quoteattr(p.name)} "
@@ -159,9 +176,15 @@ def build(cfg: FleetConfig, timestep: float) -> str:
       {" ".join(plates)}
     </body>"""
         )
+    for h in cfg.world.hoses:
+        b, t, e = _hose(cfg, h)
+        bodies += b
+        tendons += t
+        welds += e
     obstacles = [
         f'<geom name={quoteattr("obstacle/" + o.name)} type="box" pos="{_v(o.position)}" '
-        f'size="{_v([s / 2 for s in o.size])}" quat="{_yaw_quat(o.yaw_deg)}" rgba="0.5 0.5 0.5 0.6"/>'
+        f'size="{_v([s / 2 for s in o.size])}" quat="{_yaw_quat(o.yaw_deg)}" rgba="0.5 0.5 0.5 0.6" '
+        f'contype="3" conaffinity="3"/>'
         for o in cfg.world.obstacles
     ]
     return f"""<mujoco model={quoteattr(cfg.name)}>
@@ -170,7 +193,7 @@ def build(cfg: FleetConfig, timestep: float) -> str:
   <default><geom friction="{cfg.world.ground_friction:.6g} 0.005 0.0001" condim="3"/></default>
   <asset>{" ".join(assets)}</asset>
   <worldbody>
-    <geom name="ground" type="plane" size="20 20 0.1" rgba="0.85 0.85 0.8 1"/>
+    <geom name="ground" type="plane" size="20 20 0.1" rgba="0.85 0.85 0.8 1" contype="3" conaffinity="3"/>
     {" ".join(obstacles)}
     {"".join(bodies)}
   </worldbody>
@@ -184,6 +207,39 @@ def build(cfg: FleetConfig, timestep: float) -> str:
   </sensor>
 </mujoco>
 """
+
+
+def _hose(cfg: FleetConfig, h: Hose) -> tuple[list[str], list[str], list[str]]:
+    """(bodies, tendons, equalities) of one hose."""
+    bodies, tendons, equalities = [], [], []
+    for k, x in enumerate(hose_initial_positions(cfg, h)):
+        name = f"{h.name}_{k}"
+        bodies.append(
+            f"""
+    <body name={quoteattr(name)} pos="{_v(x)}">
+      <joint name={quoteattr(name + "_free")} type="free" damping="{h.damping:.9g}"/>
+      <geom name={quoteattr(name + "_geom")} type="sphere" size="{h.radius:.9g}" mass="{h.joint_mass:.9g}"
+            contype="2" conaffinity="2" rgba="0.1 0.45 0.85 1"/>
+      <site name={quoteattr(hose_joint_site(h.name, k))} size="0.004"/>
+    </body>"""
+        )
+    for i in range(1, h.links + 1):
+        tendons.append(
+            f"""
+    <spatial name={quoteattr(hose_link(h.name, i))} limited="true" range="0 {h.link_length:.9g}" width="0.008"
+             solreflimit="{_v(CABLE_SOLREF)}" rgba="0.1 0.45 0.85 1">
+      <site site={quoteattr(hose_joint_site(h.name, i - 1))}/><site site={quoteattr(hose_joint_site(h.name, i))}/>
+    </spatial>"""
+        )
+    stiff = f'solref="{_v(WELD_SOLREF)}" solimp="{_v(WELD_SOLIMP)}"'
+    for holder in h.holders:
+        equalities.append(f'<connect name={quoteattr(f"{holder.vehicle}_holds_{h.name}")} '
+                          f'body1={quoteattr(holder.vehicle)} body2={quoteattr(f"{h.name}_{holder.joint}")} '
+                          f'anchor="0 0 0" {stiff}/>')  # fmt: skip
+    if h.tether is not None:
+        equalities.append(f'<connect name={quoteattr(h.name + "_tether")} body1={quoteattr(h.name + "_0")} '
+                          f'anchor="0 0 0" {stiff}/>')  # fmt: skip
+    return bodies, tendons, equalities
 
 
 def _payload_geom(p: Payload) -> tuple[str, str | None]:

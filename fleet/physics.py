@@ -113,14 +113,18 @@ class LabPhysics:
         self.n = n
         self.names = [mjcf.Names(v.name) for v in cfg.vehicles]
         self.body = np.array([m.body(nm.body).id for nm in self.names])
-        self.gripper_body = np.array([m.body(nm.gripper).id for nm in self.names])
+        # A vehicle without a gripper (a hose holder) has −1 for its gripper body, magnet and cable.
+        has = [v.gripper is not None for v in cfg.vehicles]
+        self.has_gripper = np.array(has, dtype=bool)
+        pairs = list(zip(self.names, has, strict=True))
+        self.gripper_body = np.array([m.body(nm.gripper).id if h else -1 for nm, h in pairs])
         self.added_body = np.array([m.body(nm.added).id for nm in self.names])
-        self.magnet_geom = np.array([m.geom(nm.magnet).id for nm in self.names])
-        self.tendon = np.array([m.tendon(nm.cable).id for nm in self.names])
+        self.magnet_geom = np.array([m.geom(nm.magnet).id if h else -1 for nm, h in pairs])
+        self.tendon = np.array([m.tendon(nm.cable).id if h else -1 for nm, h in pairs])
         self._vehicle_of_tendon = np.full(max(m.ntendon, 1), -1, dtype=np.int64)
-        self._vehicle_of_tendon[self.tendon] = np.arange(n)
+        self._vehicle_of_tendon[self.tendon[self.has_gripper]] = np.arange(n)[self.has_gripper]
         self.cable_length = np.array([v.cable.length for v in cfg.vehicles])
-        self.capacity = np.array([v.gripper.capacity for v in cfg.vehicles])
+        self.capacity = np.array([v.gripper.capacity if v.gripper is not None else 0.0 for v in cfg.vehicles])
         gyro = [m.sensor(f"{nm.vehicle}_gyro") for nm in self.names]
         accel = [m.sensor(f"{nm.vehicle}_accel") for nm in self.names]
         self._gyro_index = np.array([s.adr[0] for s in gyro])[:, None] + np.arange(3)
@@ -135,8 +139,14 @@ class LabPhysics:
             for plate in p.plate_list:
                 self.plate_of_geom[m.geom(mjcf.plate_geom(p.name, plate.name)).id] = (j, plate.name)
         self.weld_id = np.array(
-            [[m.equality(nm.weld(p.name)).id for p in cfg.world.payloads] for nm in self.names], dtype=int
-        ).reshape(n, len(cfg.world.payloads))
+            [[m.equality(nm.weld(p.name)).id if h else -1 for p in cfg.world.payloads]
+             for nm, h in pairs], dtype=int,
+        ).reshape(n, len(cfg.world.payloads))  # fmt: skip
+        # Hoses: each joint's body and each link's tendon, hose by hose.
+        self.hose_bodies = [np.array([m.body(b).id for b in h.joint_names]) for h in cfg.world.hoses]
+        self.hose_links = [
+            np.array([m.tendon(mjcf.hose_link(h.name, i)).id for i in range(1, h.links + 1)]) for h in cfg.world.hoses
+        ]
         # Rotors.
         self.motors = [
             motor.MotorParams(
@@ -240,7 +250,7 @@ class LabPhysics:
                         detail = self._attachment_detail(att)
                         detail.update(pull=round(pull, 3), capacity=float(self.capacity[i]))
                         events.append(Event(t, "break", name, detail))
-            elif self.magnet_on[i]:
+            elif self.magnet_on[i] and self.has_gripper[i]:
                 plate = self._touching_plate(i)
                 if plate is not None:
                     payload, plate_name = plate
@@ -316,7 +326,12 @@ class LabPhysics:
         return qvel[dof[:, None] + np.arange(3)], qvel[dof[:, None] + np.arange(3, 6)]
 
     def cable_lengths(self) -> np.ndarray:
-        return self.data.ten_length[self.tendon].copy()
+        """Each vehicle's cable length [m] (0 without a gripper)."""
+        return np.where(self.has_gripper, self.data.ten_length[self.tendon], 0.0)
+
+    def hose_link_lengths(self, hose: int) -> np.ndarray:
+        """The current length of each link of hose ``hose`` [m] (at most its listed length: a tendon limit)."""
+        return self.data.ten_length[self.hose_links[hose]].copy()
 
     def cable_tensions(self) -> np.ndarray:
         """Tension [N] in each vehicle's cable (0 while slack)."""

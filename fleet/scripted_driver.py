@@ -82,7 +82,7 @@ class ScriptedDriver:
                     break
         self.heights.append(self.z.copy())
         for i, v in enumerate(self.cfg.vehicles):
-            weight = (v.airframe.mass + v.gripper.mass) * GRAVITY
+            weight = (v.airframe.mass + v.gripper_mass) * GRAVITY
             max_thrust = 4 * v.airframe.motor.max_thrust
             if tick < self.arm_tick or math.isnan(self.z[i]):
                 thrust = 0.0

@@ -38,12 +38,13 @@ from groundstation.clock import Tick
 from groundstation.control.agent import Command
 from groundstation.control.cbf import CbfFilter, CbfParams, commanded_accelerations
 from groundstation.control.centralized import CarrierModel, CentralizedPayloadControl, PayloadPose
+from groundstation.control.hose import HoseControl, HoseModel, QuasiStaticMove
 from groundstation.control.hybrid import HybridParams
 from groundstation.control.reference import PointReference
 from groundstation.estimation.cable import CableEstimatorParams
 from groundstation.links.drone_manager import LinkParams, Operation, OperationError
 from groundstation.links.edges import Edges, open_edges
-from groundstation.links.mocap_intake import IntakeParams, MocapIntake
+from groundstation.links.mocap_intake import BodyTrack, IntakeParams, MocapIntake
 from groundstation.vehicle import Task, Vehicle
 from interfaces import wire
 from interfaces.lab import Lab
@@ -138,6 +139,14 @@ class CarryGroup:
         self.settle = 0.5  # s
 
 
+class HoseGroup:
+    """A hose carried by its holders (groundstation/control/hose.py): the LQR along a quasi-static move from t0,
+    then holding its end."""
+
+    def __init__(self, hose: str, vehicles: list[Vehicle], joints: list[BodyTrack], control: HoseControl, t: float):
+        self.hose, self.vehicles, self.joints, self.control, self.t0 = hose, vehicles, joints, control, t
+
+
 class GroundStation:
     """The engine, given its edges (:mod:`groundstation.links.edges`); :meth:`open` opens the real ones."""
 
@@ -154,18 +163,18 @@ class GroundStation:
         names = [v.name for v in lab.vehicles]
         if list(edges.managers) != names:
             raise ValueError(f"one drone manager per vehicle, in the lab's order: {names}, not {list(edges.managers)}")
-        bodies = names + [f"{n}_gripper" for n in names] + [p.name for p in lab.world.payloads]
-        self.intake = MocapIntake(bodies, o.intake, same_clock=self.lockstep)
+        self.intake = MocapIntake(lab.body_names(), o.intake, same_clock=self.lockstep)
         self.vehicles: dict[str, Vehicle] = {}
         for spec in lab.vehicles:
+            gripper = self.intake[f"{spec.name}_gripper"] if spec.gripper is not None else None
             v = self.vehicles[spec.name] = Vehicle(
-                spec, edges.managers[spec.name], self.intake[spec.name], self.intake[f"{spec.name}_gripper"], o.cable,
-                o.hybrid,
-            )  # fmt: skip
+                spec, edges.managers[spec.name], self.intake[spec.name], gripper, o.cable, o.hybrid
+            )
             v.lockstep = self.lockstep
         self._links = edges.poller
         self.cbf = CbfFilter(len(names), o.cbf) if o.cbf is not None else None
         self.groups: list[CarryGroup] = []
+        self.hoses: list[HoseGroup] = []
         self.tick: Tick | None = None
         self.stats = TickStats()
         self._link_up: dict[str, bool] = dict.fromkeys(names, False)
@@ -248,6 +257,18 @@ class GroundStation:
             for i, (v, cmd) in enumerate(zip(g.vehicles, cmds, strict=True)):
                 commands[v.name] = cmd
                 v.x_ref, v.error = g.control.references[i].copy(), g.control.errors[i].copy()
+        for h in list(self.hoses):
+            if not all(j.fresh(self.now_us) for j in h.joints):
+                self.event("hose_lost", None, f"{h.hose}: mocap lost a joint of the hose; its holders hover")
+                self._leave_hose(h)
+                continue
+            x = np.array([j.position_at(self.now_us) for j in h.joints])
+            vel = np.array([j.velocity for j in h.joints])
+            cmds = h.control.compute(t - h.t0, x, vel, [v.default_heading() for v in h.vehicles])
+            refs = h.control.reference_points(t - h.t0)[list(h.control.model.params.attached)]
+            for i, (v, cmd) in enumerate(zip(h.vehicles, cmds, strict=True)):
+                commands[v.name] = cmd
+                v.x_ref, v.error = refs[i], h.control.errors[i].copy()
         return commands
 
     def _tension(self, g: CarryGroup, t: float) -> None:
@@ -335,7 +356,15 @@ class GroundStation:
                 elif not lost:
                     self.event("mocap_back", v.name, f"{v.name}: mocap back")
 
+    def _leave_hose(self, h: HoseGroup) -> None:
+        self.hoses.remove(h)
+        for v in h.vehicles:
+            v.hover(self.t)
+
     def _leave_groups(self, v: Vehicle) -> None:
+        for h in list(self.hoses):
+            if v in h.vehicles:
+                self._leave_hose(h)
         for g in list(self.groups):
             if v in g.vehicles:
                 self.groups.remove(g)
@@ -431,6 +460,57 @@ class GroundStation:
         group = CarryGroup(payload, vehicles, make_control, trajectory, duration, self.t)
         self.groups.append(group)
         return group
+
+    def carry_hose(self, hose: str, targets: dict[str, np.ndarray], duration: float) -> HoseGroup:
+        """Fly hose ``hose`` by its holders: every holder from where its joint is now to ``targets[vehicle]`` [m]
+        (its centre of mass) in ``duration`` [s], the hose's shape held by the LQR, then hold there until another
+        task. Raises ValueError when no resting hose reaches the targets, LookupError when mocap has not seen the
+        hose. :meth:`hose_control` and :meth:`fly_hose` are its two halves (the first takes ~1.5 s of computing)."""
+        return self.fly_hose(hose, self.hose_control(hose, targets, duration))
+
+    def hose_control(self, hose: str, targets: dict[str, np.ndarray], duration: float) -> HoseControl:
+        """The hose law for a move from where the hose's held joints are now (read once, here): its reference and
+        gains, computed without touching the vehicles (so it may run beside the loop, in another thread)."""
+        spec = self.lab.hose(hose)
+        joints = [self.intake[name] for name in spec.joint_names]
+        if any(j.stamp_us is None for j in joints):
+            raise LookupError(f"hose {hose!r}: mocap has not seen every joint")
+        model = HoseModel.of(spec, {h.vehicle: self.vehicles[h.vehicle].m_Q for h in spec.holders})
+        now = self.now_us
+        start = {h.joint: joints[h.joint].position_at(now) for h in spec.holders}
+        target = {h.joint: np.asarray(targets[h.vehicle], dtype=float) for h in spec.holders}
+        return HoseControl(model, QuasiStaticMove(model, start, target, duration))
+
+    def fly_hose(self, hose: str, control: HoseControl) -> HoseGroup:
+        """Hand the hose's holders to ``control`` from now (its move's time 0)."""
+        spec = self.lab.hose(hose)
+        vehicles = [self.vehicles[h.vehicle] for h in spec.holders]
+        for h in list(self.hoses):
+            if h.hose == hose:
+                self.hoses.remove(h)
+        for v in vehicles:
+            self._leave_groups(v)
+            v.join_group("hose")
+        group = HoseGroup(hose, vehicles, [self.intake[name] for name in spec.joint_names], control, self.t)
+        self.hoses.append(group)
+        return group
+
+    def release(self, names: list[str]) -> None:
+        """Take the named vehicles out of every group (hose or carry) without a new task (they are about to land);
+        the groups' other members hover."""
+        for h in [h for h in self.hoses if any(v.name in names for v in h.vehicles)]:
+            self.hoses.remove(h)
+            for other in h.vehicles:
+                if other.name not in names:
+                    other.hover(self.t)
+        for name in names:
+            self._leave_groups(self.vehicles[name])
+
+    def end_hose(self, hose: str) -> None:
+        """Stop the hose law of ``hose``: its holders hover where they are."""
+        for h in list(self.hoses):
+            if h.hose == hose:
+                self._leave_hose(h)
 
     def end_carry(self, payload: str) -> None:
         for g in list(self.groups):

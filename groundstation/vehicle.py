@@ -101,7 +101,7 @@ class Vehicle:
         self.quad = quad
         self.gripper = gripper
         self.m_Q = spec.airframe.mass  # kg as the controllers use it: listed, times the take-off's hover scale
-        self.m_g = spec.gripper.mass
+        self.m_g = spec.gripper_mass
         self.mass_scale = 1.0  # the hover calibration's thrust / listed weight (set_mass_scale)
         self.l = spec.cable.length
         self.attachment = np.array(spec.cable.attachment, dtype=float)
@@ -115,6 +115,7 @@ class Vehicle:
         yaw = math.radians(spec.initial.yaw_deg) if spec.initial is not None else 0.0
         self.yaw = yaw
         self.task = Task.IDLE
+        self.group_label = "centralized"
         self.controller: TaskController | None = None
         self.reference = None
         self.t0 = 0.0  # s, when the current reference started
@@ -167,7 +168,7 @@ class Vehicle:
         thrust estimate does; the cable estimator restarts on it."""
         self.mass_scale = scale
         self.m_Q = self.spec.airframe.mass * scale
-        self.m_g = self.spec.gripper.mass * scale
+        self.m_g = self.spec.gripper_mass * scale
         self.cable = CableEstimator(self.m_Q, self.l, self._cable_params)
 
     def hanging_mass(self) -> float:
@@ -221,15 +222,17 @@ class Vehicle:
             raise ValueError(f"{self.name}: unknown payload controller {controller!r} (feedforward, geopd, vmpc)")
         self.task, self.t0 = Task.PAYLOAD, t
 
-    def join_group(self) -> None:
+    def join_group(self, label: str = "centralized") -> None:
+        """Fly a share of a group's law (``label`` as gs/state reports it: centralized, or hose)."""
         self.task, self.controller, self.reference = Task.GROUP, None, None
+        self.group_label = label
 
     @property
     def controller_name(self) -> str:
         if self.task == Task.IDLE:
             return "idle"
         if self.task == Task.GROUP:
-            return "centralized"
+            return self.group_label
         return self.controller.label
 
     @property

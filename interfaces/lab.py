@@ -9,7 +9,13 @@ What is here is what both sides must agree on:
     .cable.{length [m], attachment [m, body FLU]}, .gripper.{mass [kg], size [m]}, .initial.{position [m], yaw_deg},
     .mavlink.{sysid, host, mav_port, api_port, gcs_port, hil_port, profile}
     world.payloads[j].{name, shape, size, mass, inertia, plates[k].{name, position, size, thickness}},
+    world.hoses[h].{name, links, length [m], mass [kg], held_by[k].{vehicle, joint}, tether [m]},
     world.mocap.{rate, forward}, clock, zenoh.{endpoint, prefix}, seed
+
+A vehicle with ``gripper: null`` flies without a cable and gripper (a hose holder: its centre of mass is the hose
+joint it holds, dissertation §7.2). A hose is the lumped-mass cable of §7.2: ``links`` equal links of
+``length / links`` m and its ``mass`` spread equally on the links + 1 joints, joint k tracked by mocap as the body
+``<hose>_<k>``; both ends must be held, or joint 0 tethered to a ground point and the other end held.
 
 Defaults are the simulated lab's (architecture.md §1, §5; dissertation §6.6). Names are identifiers: they become
 zenoh keys and body names. Units SI; positions world ENU.
@@ -79,7 +85,7 @@ class Vehicle(LabModel):
     name: str = Field(min_length=1, pattern=NAME)
     airframe: Airframe = Airframe()
     cable: Cable = Cable()
-    gripper: Gripper = Gripper()
+    gripper: Gripper | None = Gripper()  # None: no cable and gripper (a hose holder)
     initial: Pose | None = None  # required in a simulated lab
     mavlink: Mavlink = Mavlink()
 
@@ -90,8 +96,12 @@ class Vehicle(LabModel):
 
     @property
     def gripper_attachment(self) -> np.ndarray:
-        """Where the cable meets the gripper, in the gripper's body frame [m]."""
-        return np.array([0.0, 0.0, self.gripper.size[2] / 2])
+        """Where the cable meets the gripper, in the gripper's body frame [m] (zeros without a gripper)."""
+        return np.array([0.0, 0.0, self.gripper.size[2] / 2 if self.gripper is not None else 0.0])
+
+    @property
+    def gripper_mass(self) -> float:
+        return self.gripper.mass if self.gripper is not None else 0.0
 
 
 class Plate(LabModel):
@@ -155,6 +165,40 @@ class Payload(LabModel):
         raise KeyError(f"payload {self.name!r} has no plate {name!r}")
 
 
+class HoseHolder(LabModel):
+    vehicle: str = Field(min_length=1, pattern=NAME)
+    joint: int = Field(ge=0)  # the hose joint whose point mass the vehicle's centre of mass is
+
+
+class Hose(LabModel):
+    """A hose or flexible cable: the lumped-mass cable of dissertation §7.2 (see the module docstring)."""
+
+    name: str = Field(min_length=1, pattern=NAME)
+    links: int = Field(default=10, ge=1, le=40)
+    length: float = Field(gt=0, le=20)  # m, the whole hose
+    mass: float = Field(gt=0)  # kg, the whole hose
+    held_by: list[HoseHolder] = Field(min_length=1)
+    tether: Vec3 | None = None  # m, world: joint 0 is pinned here (Remark 7.4)
+
+    @property
+    def link_length(self) -> float:
+        return self.length / self.links
+
+    @property
+    def joint_mass(self) -> float:
+        return self.mass / (self.links + 1)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Mocap body names of the joints 0 … links."""
+        return [f"{self.name}_{k}" for k in range(self.links + 1)]
+
+    @property
+    def holders(self) -> list[HoseHolder]:
+        """The holders in increasing joint order (the order of I in dynamics.flexible_cable)."""
+        return sorted(self.held_by, key=lambda h: h.joint)
+
+
 class Mocap(LabModel):
     rate: float = Field(default=100.0, gt=0)  # Hz
     # Who sends each vehicle its own pose (ODOMETRY): the world, over the HIL link, as a mocap system wired to the
@@ -164,6 +208,7 @@ class Mocap(LabModel):
 
 class World(LabModel):
     payloads: list[Payload] = Field(default_factory=list)
+    hoses: list[Hose] = Field(default_factory=list)
     mocap: Mocap = Mocap()
 
 
@@ -208,12 +253,20 @@ class Lab(LabModel):
                 return p
         raise KeyError(f"no payload named {name!r} (known: {[p.name for p in self.world.payloads]})")
 
+    def hose(self, name: str) -> Hose:
+        for h in self.world.hoses:
+            if h.name == name:
+                return h
+        raise KeyError(f"no hose named {name!r} (known: {[h.name for h in self.world.hoses]})")
+
     def body_names(self) -> list[str]:
-        """Every tracked body's name: each vehicle, its gripper (``<name>_gripper``), each payload."""
+        """Every tracked body's name: each vehicle, its gripper (``<name>_gripper``), each payload, each hose
+        joint (``<hose>_<k>``)."""
         names = []
         for v in self.vehicles:
-            names += [v.name, f"{v.name}_gripper"]
-        return names + [p.name for p in self.world.payloads]
+            names += [v.name] + ([f"{v.name}_gripper"] if v.gripper is not None else [])
+        names += [p.name for p in self.world.payloads]
+        return names + [n for h in self.world.hoses for n in h.joint_names]
 
     @property
     def gs_forwards_mocap(self) -> bool:
@@ -243,6 +296,47 @@ def from_source(src: config_source.ConfigSource, data=None, prefix: tuple = ()) 
         seen[v.name] = i
         if not math.isfinite(v.cable.length):
             problems.append(src.problem((*prefix, "vehicles", i, "cable", "length"), "must be finite"))
+    problems += [src.problem((*prefix, *path), msg) for path, msg in hose_problems(lab)]
     if problems:
         raise ConfigError(problems)
     return lab
+
+
+def hose_problems(lab: Lab) -> list[tuple[tuple, str]]:
+    """What makes the hoses of a lab impossible, as (path, message): a holder that is not a vehicle, has a gripper,
+    holds twice or holds a joint the hose does not have; an end neither held nor tethered."""
+    problems: list[tuple[tuple, str]] = []
+    vehicles = {v.name: v for v in lab.vehicles}
+    holding: dict[str, tuple] = {}
+    names = {p.name for p in lab.world.payloads} | set(vehicles) | {f"{v}_gripper" for v in vehicles}
+    for h_i, h in enumerate(lab.world.hoses):
+        at = ("world", "hoses", h_i)
+        if h.name in names:
+            problems.append(((*at, "name"), f"name {h.name!r} is already a vehicle, gripper or payload"))
+        names.add(h.name)
+        joints: set[int] = set()
+        for k, holder in enumerate(h.held_by):
+            path = (*at, "held_by", k)
+            v = vehicles.get(holder.vehicle)
+            if v is None:
+                problems.append(
+                    ((*path, "vehicle"), f"no vehicle named {holder.vehicle!r} (known: {sorted(vehicles)})")
+                )
+            elif v.gripper is not None:
+                problems.append(((*path, "vehicle"), f"{holder.vehicle} has a gripper: a vehicle that holds a hose "
+                                                     "flies without one (gripper: null)"))  # fmt: skip
+            if holder.vehicle in holding:
+                problems.append(((*path, "vehicle"), f"{holder.vehicle} already holds a hose joint"))
+            holding.setdefault(holder.vehicle, path)
+            if holder.joint > h.links:
+                problems.append(((*path, "joint"), f"the hose has joints 0 … {h.links}, not {holder.joint}"))
+            if holder.joint in joints:
+                problems.append(((*path, "joint"), f"joint {holder.joint} is held twice"))
+            joints.add(holder.joint)
+        if h.tether is not None and 0 in joints:
+            problems.append(((*at, "tether"), "joint 0 is tethered and held: one or the other"))
+        if h.links not in joints:
+            problems.append(((*at, "held_by"), f"the hose's end, joint {h.links}, must be held"))
+        if h.tether is None and 0 not in joints:
+            problems.append(((*at, "held_by"), "joint 0 must be held or tethered (tether: [x, y, z])"))
+    return problems

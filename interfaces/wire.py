@@ -53,7 +53,7 @@ class CableMode(enum.StrEnum):
     SETTLING = "settling"  # slack → taut: the quadrotor alone until the relative speed along the cable settles
 
 
-CONTROLLERS = ("idle", "position", "feedforward", "geopd", "vmpc", "centralized", "hover", "land")
+CONTROLLERS = ("idle", "position", "feedforward", "geopd", "vmpc", "centralized", "hover", "land", "hose")
 CABLE_MODES = tuple(CableMode)  # gs/state's u8 cable_mode indexes this
 FLAG_LINK, FLAG_MOCAP, FLAG_ARMED, FLAG_OFFBOARD = 1, 2, 4, 8
 FLAG_TAUT, FLAG_CBF, FLAG_FALLBACK, FLAG_VEKF = 16, 32, 64, 128

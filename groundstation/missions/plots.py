@@ -6,7 +6,9 @@ mocap tracks, estimates, tracking errors):
 - ``cable_distance.png``: ‖x_A − x_L‖ (attachment to gripper) per vehicle against its cable length
   (dissertation Fig. 6.11: it drops below the length when the cable goes slack on a grasp);
 - ``pair_distances.png``: distance between every two quadrotors against the CBF's Δ;
-- ``l1_estimate.png``: the firmware's L1 estimate θ̂ per vehicle.
+- ``l1_estimate.png``: the firmware's L1 estimate θ̂ per vehicle;
+- ``hose_<name>.png``: a hose's shape (side view, at the start and at the end of each hose step, its holders
+  marked) and its shape error Ψ_q (7.27) against the resting shape the hose law holds.
 
 A plot with nothing to show (no payload error, one vehicle, no L1 estimate) is not written. Units SI, world ENU;
 times in ground-station seconds. Figures are built as :class:`matplotlib.figure.Figure` on the Agg canvas, not
@@ -42,6 +44,8 @@ def write_plots(log: RunLog, out_dir: Path) -> list[Path]:
         "pair_distances.png": _pair_distances,
         "l1_estimate.png": _l1_estimate,
     }
+    for h in log.hoses:
+        plotters[f"hose_{h}.png"] = lambda log, a, h=h: _hose(log, a, h)
     written = []
     for name, plot in plotters.items():
         fig = plot(log, a)
@@ -187,4 +191,37 @@ def _l1_estimate(log: RunLog, a: dict[str, np.ndarray]) -> Figure | None:
         ax.legend(loc="best", fontsize="small", ncol=3)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle("Firmware L1 adaptive estimate θ̂")
+    return fig
+
+
+def _hose(log: RunLog, a: dict[str, np.ndarray], hose: str) -> Figure | None:
+    x, err, t = a[f"hose/{hose}"], a[f"hose_error/{hose}"], a["t"]
+    if not len(x) or not _any_finite(x):
+        return None
+    fig = Figure(figsize=(12, 5), layout="constrained")
+    side, ax = fig.subplots(1, 2)
+    moments = [("start", 0)]
+    for r in log.steps:
+        if r.kind == "hose" and r.t_end is not None:
+            moments.append((f"after step {r.index}", int(np.clip(np.searchsorted(t, r.t_end) - 1, 0, len(t) - 1))))
+    for i, (what, k) in enumerate(moments):
+        shape = x[k]
+        if not np.isfinite(shape).all():
+            continue
+        side.plot(shape[:, 0], shape[:, 2], "o-", color=f"C{i}", ms=3, lw=1.5, label=f"{what} (t = {t[k]:.1f} s)")
+    side.set_xlabel("x [m]")
+    side.set_ylabel("z [m]")
+    side.set_title(f"Hose {hose}: side view (x–z, mocap)")
+    side.set_aspect("equal", adjustable="datalim")
+    side.grid(True, alpha=0.3)
+    side.legend(fontsize="small", loc="best")
+    if _any_finite(err):
+        ax.semilogy(t, np.maximum(err, 1e-6), color="C0", lw=1.0)
+    for r in log.steps:
+        if r.kind == "hose":
+            ax.axvspan(r.t_start, r.t_end if r.t_end is not None else t[-1], color="0.9", zorder=0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("Ψ_q = max_i (1 − q_idᵀ q_i)")
+    ax.set_title("Shape error against the resting shape held (hose steps shaded)")
+    ax.grid(True, which="both", alpha=0.3)
     return fig

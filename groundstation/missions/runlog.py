@@ -52,6 +52,8 @@ class RunLog:
     position_error: dict[str, list[float]] = field(default_factory=dict)  # m, ‖controlled point − reference‖
     x_ref: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, the controlled point's reference; NaN idle
     l1_theta: dict[str, list[np.ndarray]] = field(default_factory=dict)  # N·m, firmware L1 estimate; NaN if none
+    hoses: dict[str, list[np.ndarray]] = field(default_factory=dict)  # m, each hose's joints (n + 1, 3) (mocap)
+    hose_error: dict[str, list[float]] = field(default_factory=dict)  # Ψ_q (7.27) of the hose law; NaN when idle
     steps: list[StepRecord] = field(default_factory=list)
     events: list[tuple[float, str, str | None, str]] = field(default_factory=list)  # (t, kind, vehicle, message)
 
@@ -68,7 +70,8 @@ class RunLog:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The series as arrays: ``t`` (k,), ``x_Q/<v>``, ``x_A/<v>``, ``x_L/<v>``, ``payload/<p>`` (k, 3),
-        ``payload_error`` (k,), ``position_error/<v>`` (k,), ``l1_theta/<v>`` (k, 3)."""
+        ``payload_error`` (k,), ``position_error/<v>`` (k,), ``l1_theta/<v>`` (k, 3), ``hose/<h>`` (k, n + 1, 3),
+        ``hose_error/<h>`` (k,)."""
         out = {"t": np.asarray(self.t, dtype=float), "payload_error": np.asarray(self.payload_error, dtype=float)}
         for n in self.vehicles:
             out[f"x_Q/{n}"] = _stack(self.x_Q[n])
@@ -78,6 +81,9 @@ class RunLog:
             out[f"l1_theta/{n}"] = _stack(self.l1_theta[n])
         for p in self.payloads:
             out[f"payload/{p}"] = _stack(self.payload[p])
+        for h, rows in self.hoses.items():
+            out[f"hose/{h}"] = np.array(rows, dtype=float)
+            out[f"hose_error/{h}"] = np.asarray(self.hose_error[h], dtype=float)
         return out
 
     def min_pair_distance(self) -> float:

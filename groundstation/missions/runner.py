@@ -4,8 +4,8 @@ and keeps the run's record (architecture.md §8).
 Each tick: the current step's generator (or every generator of a parallel group) is advanced, then the ground
 station runs the tick, then the runner samples what the ground station sees into the :class:`~.runlog.RunLog`
 (50 Hz) and the MCAP recording. A step that fails (its completion test cannot pass, or its timeout expires) with
-``on_fail: abort`` aborts the mission: every carry ends, every vehicle in the air is brought to a hover where it
-is and, after ``ABORT_HOVER`` seconds, landed; the runner waits until they have disarmed.
+``on_fail: abort`` aborts the mission: every carry and hose law ends, every vehicle in the air is brought to a hover
+where it is and, after ``ABORT_HOVER`` seconds, landed; the runner waits until they have disarmed.
 
 Outcome: ``succeeded`` (every step passed or failed with ``on_fail: continue``), ``failed`` (a step failed and the
 safe landing worked), ``aborted`` (the landing itself did not finish). Progress lines go to ``say``.
@@ -42,6 +42,9 @@ class MissionRunner:
             {v.name: v.cable.length for v in lab.vehicles}, cbf.delta if cbf.cbf else None,
             cbf.delta + cbf.margin if cbf.cbf else None,
         )  # fmt: skip
+        for h in lab.world.hoses:
+            self.log.hoses[h.name], self.log.hose_error[h.name] = [], []
+        self._hose_joints = {h.name: [gs.intake[n] for n in h.joint_names] for h in lab.world.hoses}
         self.outcome = Outcome.RUNNING
         self.message = ""
         self.wall_start = 0.0
@@ -162,6 +165,8 @@ class MissionRunner:
         gs.event("abort", None, f"mission aborted: {self.message}")
         for g in list(gs.groups):
             gs.end_carry(g.payload)
+        for h in list(gs.hoses):
+            gs.end_hose(h.hose)
         airborne = [v for v in gs.vehicles.values() if v.manager.telemetry.armed and v.state is not None]
         for v in airborne:
             v.carried_mass = 0.0
@@ -201,6 +206,10 @@ class MissionRunner:
         for p in log.payloads:
             track = gs.intake[p]
             log.payload[p].append(track.position.copy() if track.stamp_us is not None else nan3)
+        for h, joints in self._hose_joints.items():
+            log.hoses[h].append(np.array([j.position if j.stamp_us is not None else nan3 for j in joints]))
+            group = next((g for g in gs.hoses if g.hose == h), None)
+            log.hose_error[h].append(group.control.shape_error if group is not None else math.nan)
         ref = self.ctx.payload_reference
         if ref is not None and gs.intake[ref[0]].stamp_us is not None:
             log.payload_error.append(float(np.linalg.norm(gs.intake[ref[0]].position - ref[1]())))

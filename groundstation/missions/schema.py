@@ -18,6 +18,8 @@ steps. Each step is a one-key mapping, ``- <kind>: {fields}``:
     wait      {seconds}
     disturb   {fault, after, …}                           a fault in the simulated world (sim/fault/<kind>)
     params    {vehicle, set: {NAME: value}}               autopilot parameters (e.g. L1_EN)
+    hose      {hose, to: {vehicle: position}, duration, hold} its holders move the hose to their targets, its
+                                                          shape held by the LQR of §7.4, then hold (chapter 7)
     parallel  [steps]                                     the steps run together; done when all are
 
 Every step also takes ``timeout`` [s] (its default depends on the step), ``on_fail: abort | continue`` and a
@@ -171,7 +173,7 @@ class Takeoff(StepBase):
                 continue
             z0 = v.initial.position[2] if v.initial is not None else 0.0
             c.height_ok((*where, "height"), v, z0 + self.height)
-            if z0 + self.height - v.cable.length < 0.1:
+            if v.gripper is not None and z0 + self.height - v.cable.length < 0.1:
                 grounded.append(n)
                 need = max(need, v.cable.length + 0.1 - z0)
         if grounded:
@@ -360,7 +362,7 @@ class Disturb(StepBase, faults.FaultFields):
         return self.request_fields()
 
     def check(self, c: Checker, where: tuple) -> None:
-        bodies = set(c.vehicles) | {f"{n}_gripper" for n in c.vehicles} | set(c.payloads)
+        bodies = set(c.mission.lab.body_names())  # vehicles, grippers, payloads, hose joints
         for path, message in faults.fault_problems(self.fault, self, where, bodies, set(c.vehicles)):
             c.problem(path, message)
 
@@ -382,9 +384,56 @@ class Params(StepBase):
         return f"{self.vehicle}: set {', '.join(f'{k}={v:g}' for k, v in self.set.items())}"
 
 
+class Hose(StepBase):
+    """The holders of a hose fly to their targets (their centres of mass) in ``duration``, the hose's shape held by
+    the LQR, then hold for ``hold``; done when every holder is within ``tolerance`` of its target and the hose
+    within ``shape_tolerance`` of its resting shape there (Ψ_q of (7.27), the worst link)."""
+
+    hose: str
+    to: dict[str, Vec3] = Field(min_length=1)  # vehicle → m, world
+    duration: Positive = 6.0  # s
+    hold: Annotated[float, Field(ge=0)] = 2.0  # s
+    tolerance: Positive = 0.1  # m
+    shape_tolerance: Positive = 0.01  # Ψ_q, 1 − cos of the worst link's angle off the resting shape
+
+    def check(self, c: Checker, where: tuple) -> None:
+        spec = c.hoses.get(self.hose)
+        if spec is None:
+            c.problem((*where, "hose"), f"no hose {self.hose!r} in the fleet (hoses: {', '.join(c.hoses) or 'none'})")
+            return
+        holders = [h.vehicle for h in spec.holders]
+        if sorted(self.to) != sorted(holders):
+            c.problem((*where, "to"), f"give a target for each of {self.hose}'s holders, and only them: "
+                                      f"{', '.join(holders)}")  # fmt: skip
+            return
+        for name, target in self.to.items():
+            c.height_ok((*where, "to", name), c.vehicles.get(name), target[2])
+        from dynamics.flexible_cable import positions  # the hose model, imported only when a mission has a hose
+        from groundstation.control.hose import HoseModel
+
+        model = HoseModel.of(spec, {n: c.vehicles[n].airframe.mass for n in holders})
+        held = {h.joint: self.to[h.vehicle] for h in spec.holders}
+        try:
+            rest = model.rest(held)
+        except ValueError as exc:
+            c.problem((*where, "to"), f"the hose cannot rest between these targets: {exc}")
+            return
+        lowest = float(positions(rest.state.x0, rest.state.q, model.params)[:, 2].min())
+        if lowest < 0.1:
+            c.problem((*where, "to"), f"the hose would hang down to z = {lowest:.2f} m between these targets "
+                                      "(keep it 0.1 m above the ground)")  # fmt: skip
+
+    def flown(self, all_vehicles: list[str]) -> list[str]:
+        return sorted(self.to)
+
+    def describe(self) -> str:
+        return f"hose {self.hose} to " + ", ".join(f"{n} {list(p)}" for n, p in self.to.items())
+
+
 STEP_KINDS: dict[str, type[StepBase]] = {
     "takeoff": Takeoff, "goto": Goto, "track": Track, "grasp": Grasp, "lift": Lift, "carry": Carry,
     "place": Place, "release": Release, "land": Land, "wait": Wait, "disturb": Disturb, "params": Params,
+    "hose": Hose,
 }  # fmt: skip
 
 
@@ -581,6 +630,7 @@ class Checker:
         self.mission, self.src = m, m.source
         self.vehicles = {v.name: v for v in m.lab.vehicles}
         self.payloads = {p.name: p for p in m.lab.world.payloads}
+        self.hoses = {h.name: h for h in m.lab.world.hoses}
         self.fence = m.head.safety.geofence
         self.problems: list[ConfigProblem] = []
 

@@ -23,6 +23,7 @@ nothing. Units SI, world ENU.
 
 from __future__ import annotations
 
+import concurrent.futures
 import itertools
 import math
 from collections.abc import Callable, Generator
@@ -186,8 +187,11 @@ def _calibrate(ctx: Context, vehicles: list, metrics: dict) -> Ticks:
     cent off their model leave the vehicle hanging low or high by more than a step's tolerance. A cable more than
     CABLE_TOLERANCE off is used from here on; a hover scale more than HOVER_TOLERANCE from 1 scales the masses the
     controllers use (Vehicle.set_mass_scale). Further than CABLE_MISMATCH or HOVER_MISMATCH is a mistake in the
-    lab file and fails the step."""
+    lab file and fails the step. A hose holder's hover is not measured: part of the hose hangs from it, a weight
+    the hose law models (groundstation/control/hose.py), not an error of the lab file."""
     hanging = [v for v in vehicles if v.gripper is not None]
+    holders = {h.vehicle for hose in ctx.lab.world.hoses for h in hose.held_by}
+    vehicles = [v for v in vehicles if v.name not in holders]
     samples: dict[str, list[float]] = {v.name: [] for v in hanging}
     end = ctx.t + CABLE_SAMPLE_S
     while ctx.t < end:
@@ -537,11 +541,50 @@ def release(ctx: Context, s: schema.Release, metrics: dict) -> Ticks:
 def land(ctx: Context, s: schema.Land) -> Ticks:
     names = s.vehicles or [v.name for v in ctx.lab.vehicles]
     vehicles = [ctx.vehicle(n) for n in names]
+    ctx.gs.release(names)
     ops = [v.land() for v in vehicles if v.manager.telemetry.armed]
     for op in ops:
         yield from operation(ctx, op)
     yield from until(ctx, lambda: not any(v.manager.telemetry.armed for v in vehicles), 40.0,
                      f"{', '.join(names)} landed and disarmed")  # fmt: skip
+
+
+def hose(ctx: Context, s: schema.Hose, metrics: dict) -> Ticks:
+    """The holders fly the hose to their targets and hold (groundstation/control/hose.py); the shape error and the
+    holders' errors are measured by mocap every tick. The law's set-up (~1.5 s of computing) runs in the loop in
+    lockstep, where the world waits for it and the run stays deterministic, and beside it in real time, the
+    holders keeping their tasks until it is ready."""
+    targets = {n: np.array(p, dtype=float) for n, p in s.to.items()}
+    if ctx.gs.lockstep:
+        control = ctx.gs.hose_control(s.hose, targets, s.duration)
+    else:
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            job = pool.submit(ctx.gs.hose_control, s.hose, targets, s.duration)
+            while not job.done():
+                yield
+            control = job.result()
+    group = ctx.gs.fly_hose(s.hose, control)
+    shape, worst = [], {v.name: 0.0 for v in group.vehicles}
+    end = ctx.t + s.duration + s.hold
+    while ctx.t < end:
+        yield
+        if group not in ctx.gs.hoses:
+            raise StepFailedError(f"{s.hose}: the hose law stopped (see the events)")
+        shape.append(group.control.shape_error)
+        for v, e in zip(group.vehicles, group.control.errors, strict=True):
+            worst[v.name] = max(worst[v.name], float(np.linalg.norm(e)))
+    errors = {v.name: float(np.linalg.norm(e)) for v, e in zip(group.vehicles, group.control.errors, strict=True)}
+    metrics.update(_stats("shape_error", shape), final_shape_error=shape[-1] if shape else math.nan,
+                   hose=s.hose, targets={n: list(p) for n, p in s.to.items()},
+                   holder_error_m={n: round(e, 4) for n, e in errors.items()},
+                   holder_error_max_m={n: round(e, 4) for n, e in worst.items()})  # fmt: skip
+    off = [n for n, e in errors.items() if e > s.tolerance]
+    if off:
+        raise StepFailedError(f"{s.hose}: {', '.join(off)} {max(errors.values()):.3f} m off target after the hold "
+                              f"(tolerance {s.tolerance:g} m)")  # fmt: skip
+    if shape and shape[-1] > s.shape_tolerance:
+        raise StepFailedError(f"{s.hose}: the hose is {shape[-1]:.4f} off its resting shape after the hold "
+                              f"(Ψ_q, tolerance {s.shape_tolerance:g})")  # fmt: skip
 
 
 def wait(ctx: Context, s: schema.Wait) -> Ticks:
@@ -567,9 +610,9 @@ def params(ctx: Context, s: schema.Params) -> Ticks:
 
 STEPS = {
     "takeoff": takeoff, "goto": goto, "track": track, "grasp": grasp, "lift": lift, "carry": carry, "place": place,
-    "release": release, "land": land, "wait": wait, "disturb": disturb, "params": params,
+    "release": release, "land": land, "wait": wait, "disturb": disturb, "params": params, "hose": hose,
 }  # fmt: skip
-WITH_METRICS = {"takeoff", "track", "grasp", "lift", "carry", "place", "release", "disturb"}
+WITH_METRICS = {"takeoff", "track", "grasp", "lift", "carry", "place", "release", "disturb", "hose"}
 
 
 def start(ctx: Context, kind: str, s, metrics: dict) -> Ticks:
@@ -597,4 +640,6 @@ def default_timeout(kind: str, s) -> float:
         return s.seconds + 5.0
     if kind == "disturb":
         return s.after + 30.0
+    if kind == "hose":
+        return s.duration + s.hold + 30.0
     return 30.0

@@ -55,12 +55,20 @@ def build(runner, truth=None) -> dict:
          **{f"truth_{k[:-2]}_error_m": v for k, v in judged.get(r.index, {}).items() if k.endswith("_m")}}
         for r in log.steps if r.kind == "track" and "tracking_error_m_mean" in r.metrics
     ]  # fmt: skip
+    hose_truth = truth_judge.hose_errors(log, truth, runner.mission.lab) if truth is not None else {}
+    hoses = [
+        {"step": r.index, "hose": r.metrics.get("hose"), "final_shape_error": r.metrics.get("final_shape_error"),
+         "max_shape_error": r.metrics.get("shape_error_max"), "holder_error_m": r.metrics.get("holder_error_m"),
+         **{f"truth_{k}": v for k, v in hose_truth.get(r.index, {}).items()}}
+        for r in log.steps if r.kind == "hose" and "final_shape_error" in r.metrics
+    ]  # fmt: skip
     attempts = sum(ctx.grasp_attempts.values())
     successes = sum(ctx.grasp_successes.values())
     metrics = {
         "sim_time_s": gs.t,
         "carries": carries,
         "tracks": tracks,
+        "hoses": hoses,
         "grasps": {"attempts": attempts, "successes": successes, "per_vehicle": {
             n: {"attempts": ctx.grasp_attempts.get(n, 0), "successes": ctx.grasp_successes.get(n, 0)}
             for n in log.vehicles}},
@@ -107,6 +115,14 @@ def table(summary: dict) -> str:
                      + (f"; by truth mean {t['truth_mean_error_m'] * 100:.1f} cm, "
                         f"max {t['truth_max_error_m'] * 100:.1f} cm" if t.get("truth_mean_error_m") is not None
                         else ""))  # fmt: skip
+    for h in m.get("hoses", []):
+        holders = h.get("truth_holder_error_m") or h["holder_error_m"] or {}
+        judged = "by truth" if h.get("truth_shape_error") is not None else "by mocap"
+        shape = h.get("truth_shape_error", h["final_shape_error"])
+        lines.append(
+            f"  hose {h['hose']} (step {h['step']}), {judged} at its end: shape error Ψ_q {shape:.1e}, "
+            "holders " + ", ".join(f"{n} {e * 100:.1f} cm" for n, e in holders.items()) + " off target"
+        )
     g = m["grasps"]
     if g["attempts"]:
         lines.append(f"  grasps: {g['successes']} of {g['attempts']} attempts succeeded")

@@ -93,3 +93,30 @@ def min_pair_distance(truth: TruthPositions, vehicles: list[str]) -> float | Non
         for j in range(i + 1, len(series)):
             best = min(best, float(np.min(np.linalg.norm(series[i] - series[j], axis=1))))
     return best
+
+
+def hose_errors(log: RunLog, truth: TruthPositions, lab) -> dict[str, dict]:
+    """Each hose step judged by truth at its end: the hose's shape error Ψ_q (7.27) against the resting shape
+    between the step's targets (the listed hose) and each holder's distance from its target [m]."""
+    from dynamics.flexible_cable import positions
+    from groundstation.control.cable_lqr import link_error
+    from groundstation.control.hose import HoseModel, measured_state
+
+    out = {}
+    for r in log.steps:
+        if r.kind != "hose" or r.t_end is None or "targets" not in r.metrics:
+            continue
+        spec = lab.hose(r.metrics["hose"])
+        t = np.array([r.t_end])
+        x = np.array([truth.at(name, t)[0] for name in spec.joint_names])
+        if not np.isfinite(x).all():
+            continue
+        targets = {n: np.array(p, dtype=float) for n, p in r.metrics["targets"].items()}
+        model = HoseModel.of(spec, {h.vehicle: lab.vehicle(h.vehicle).airframe.mass for h in spec.holders})
+        rest = model.rest({h.joint: targets[h.vehicle] for h in spec.holders})
+        shape = link_error(measured_state(x, np.zeros_like(x), model.params), rest.state)
+        holders = {h.vehicle: float(np.linalg.norm(truth.at(h.vehicle, t)[0] - targets[h.vehicle]))
+                   for h in spec.holders}  # fmt: skip
+        sag = float(positions(rest.state.x0, rest.state.q, model.params)[:, 2].min() - x[:, 2].min())
+        out[r.index] = {"shape_error": shape, "holder_error_m": holders, "lowest_point_error_m": sag}
+    return out

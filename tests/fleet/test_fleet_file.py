@@ -66,9 +66,15 @@ def test_shipped_fleet_files_are_valid():
     ],
 )
 def test_each_kind_of_mistake_gets_a_located_message(tmp_path, edit, expected):
+    assert_edit_is_located(tmp_path, GOOD, edit, expected)
+
+
+def assert_edit_is_located(tmp_path, good: str, edit: tuple[str, str], expected: str) -> None:
+    """The fleet file ``good`` with ``edit`` (old, new) made is refused with ``expected`` among its problems, every
+    problem located in the file."""
     old, new = edit
-    text = GOOD.replace(old, new, 1)
-    assert text != GOOD
+    text = good.replace(old, new, 1)
+    assert text != good
     problems = _problems(tmp_path, text)
     assert any(expected in p for p in problems), problems
     assert all(p.startswith(str(tmp_path / "fleet.yaml") + ":") for p in problems)

@@ -27,11 +27,16 @@ def test_the_ground_station_reads_every_shipped_fleet_file_as_the_fleet_does(nam
         assert v.airframe.mass == f.airframe.mass and v.max_thrust == 4 * f.airframe.motor.max_thrust
         assert v.airframe.motor.time_constant == f.airframe.motor.time_constant
         assert v.cable.length == f.cable.length and v.cable.attachment == f.cable.attachment
-        assert v.gripper.mass == f.gripper.mass and v.gripper.size == f.gripper.size
+        assert v.gripper_mass == f.gripper_mass and (v.gripper is None) == (f.gripper is None)
+        assert v.gripper is None or v.gripper.size == f.gripper.size
     for p, fp in zip(view.world.payloads, cfg.world.payloads, strict=True):
         assert p.dimensions == fp.dimensions and p.total_mass == fp.total_mass
         np.testing.assert_array_equal(p.inertia_diagonal, fp.inertia_diagonal)
         assert {k: tuple(v) for k, v in p.plate_positions.items()} == {pl.name: pl.position for pl in fp.plate_list}
+    for h, fh in zip(view.world.hoses, cfg.world.hoses, strict=True):
+        assert (h.name, h.links, h.length, h.mass, h.tether) == (fh.name, fh.links, fh.length, fh.mass, fh.tether)
+        assert [(x.vehicle, x.joint) for x in h.holders] == [(x.vehicle, x.joint) for x in fh.holders]
+    assert view.body_names() == cfg.body_names()
     assert view.world.mocap.forward == cfg.world.mocap.forward
     assert view.zenoh.prefix == cfg.zenoh.prefix
 

@@ -86,3 +86,23 @@ def test_the_take_off_measures_a_short_cable_and_a_lab_off_its_thrust_model_and_
     # measured within 0.5 % of the drawn lab's in campaign trials (the hover's swing, the rotors' unequal shares)
     assert abs(calibration["hover_scale"]["q1"] - expected_scale) < 0.01, (calibration, expected_scale)
     assert "cable measures" in out and "the hover takes" in out
+
+
+def test_the_fidelity_report_reads_back_its_own_rows_so_one_row_can_be_run_again(tmp_path):
+    """`benchmarks/fidelity.py --only ROW --merge` rewrites the report from the rows it reads back: the shipped report
+    reads back row for row, and a report written from those rows reads back the same."""
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    sys.path.insert(0, str(root / "benchmarks"))
+    import fidelity
+
+    rows, header = fidelity.read_report(root / "docs" / "fidelity.md")
+    assert len(rows) >= 10 and all(r.notes for r in rows) and header[0].startswith("The ")
+    assert any(r.result.startswith("§7.5") and r.figures == ["fig_7_3.png"] and r.holds for r in rows)
+    opt = fidelity.Options(tmp_path, tmp_path, quick=False)
+    again, _ = fidelity.read_report(fidelity.write_report(rows, opt, 0.0, header))
+    assert [(r.result, r.ours, r.holds, r.command, r.notes, r.figures) for r in again] == [
+        (r.result, r.ours, r.holds, r.command, r.notes, r.figures) for r in rows
+    ]

@@ -37,12 +37,11 @@ CASES = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_each_kind_of_mistake_is_reported_with_its_place(tmp_path, case):
-    step, token, path, message = CASES[case]
+def _assert_one_located_problem(tmp_path, head: str, case: tuple) -> None:
+    step, token, path, message = case
     where = f"4:{step.index(token) + 1}"  # line 4 of the file, the column of the offending key or value
     f = tmp_path / "bad.yaml"
-    f.write_text(HEAD + step)
+    f.write_text(head + step)
     with pytest.raises(ConfigError) as err:
         schema.load(f)
     problems = err.value.problems
@@ -50,6 +49,11 @@ def test_each_kind_of_mistake_is_reported_with_its_place(tmp_path, case):
     text = str(problems[0])
     assert text.startswith(f"{f}:{where}: {path}: "), text
     assert message in text, text
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_each_kind_of_mistake_is_reported_with_its_place(tmp_path, case):
+    _assert_one_located_problem(tmp_path, HEAD, CASES[case])
 
 
 def test_every_problem_of_a_mission_is_reported_at_once(tmp_path):
@@ -97,7 +101,39 @@ def test_fleet_run_reports_the_strict_fleet_schema_too(tmp_path):
     assert "fleet.vehicles[0].imu" in res.stderr
 
 
-@pytest.mark.parametrize("name", ["single_grasp", "two_drone_plank", "triangle_cbf", "l1_offset_mass", "planned_wall"])
+HOSE_HEAD = f"name: bad\nfleet: {MISSIONS / 'fleets' / 'two_hose.yaml'}\nsteps:\n"
+HOSE_CASES = {
+    "a hose step for a vehicle that does not hold the hose": (
+        "  - hose: {hose: hose, to: {q1: [0, 0, 1.5]}}\n", "{q1", "steps[0].hose.to",
+        "give a target for each of hose's holders, and only them: q1, q2"),
+    "targets the hose cannot span": (
+        "  - hose: {hose: hose, to: {q1: [0, 0, 1.5], q2: [2, 0, 1.5]}}\n", "{q1", "steps[0].hose.to",
+        "further than the 1.000 m of cable between them"),
+    "a hose hanging to the ground": (
+        "  - hose: {hose: hose, to: {q1: [0, 0, 0.4], q2: [0.5, 0, 0.4]}}\n", "{q1", "steps[0].hose.to",
+        "the hose would hang down to z = -0.00 m"),
+    "no such hose": ("  - hose: {hose: garden, to: {q1: [0, 0, 1.5]}}\n", "garden", "steps[0].hose.hose",
+                     "no hose 'garden'"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(HOSE_CASES))
+def test_each_hose_step_mistake_is_reported_with_its_place(tmp_path, case):
+    _assert_one_located_problem(tmp_path, HOSE_HEAD, HOSE_CASES[case])
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "single_grasp",
+        "two_drone_plank",
+        "triangle_cbf",
+        "l1_offset_mass",
+        "planned_wall",
+        "hose_two_drones",
+        "tethered_window",
+    ],
+)
 def test_the_shipped_missions_are_valid(name):
     mission = schema.load(MISSIONS / f"{name}.yaml")
     assert mission.steps
