@@ -93,7 +93,6 @@ class Cable(lab.Cable):
 
 class Gripper(lab.Gripper):
     model_config = STRICT
-    capacity: Positive = 200.0  # N, largest pull the magnet holds (§6.6)
     offset: Vec3 = (-0.3, 0.0, 0.0)  # m, initial gripper position relative to the vehicle, on the ground
 
 
@@ -283,7 +282,7 @@ def _lift_problems(i: int, v: Vehicle, carried: float) -> list[tuple[tuple, str]
     """The vehicle can lift itself and ``carried`` [kg] with a 20 % margin, with a rotor speed it can reach."""
     a = v.airframe
     problems = []
-    if 4 * a.motor.max_thrust < 1.2 * (a.mass + carried) * GRAVITY:
+    if 4 * a.motor.max_thrust < lab.LIFT_MARGIN * (a.mass + carried) * GRAVITY:
         problems.append((("vehicles", i, "airframe", "motor", "max_thrust"),
                          f"4 × {a.motor.max_thrust} N cannot lift {a.mass + carried:.2f} kg with margin "
                          "(need ≥ 1.2 × weight)"))  # fmt: skip

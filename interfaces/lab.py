@@ -38,6 +38,7 @@ from interfaces.config_source import ConfigError
 
 Vec3 = tuple[float, float, float]
 NAME = r"^[A-Za-z][A-Za-z0-9_]*$"
+LIFT_MARGIN = 1.2  # thrust over weight a vehicle keeps for control: the lift it can spend is max thrust / 1.2
 
 
 class LabModel(BaseModel):
@@ -64,6 +65,7 @@ class Cable(LabModel):
 class Gripper(LabModel):
     mass: float = Field(default=0.11, gt=0)  # kg (§6.6)
     size: Vec3 = (0.05, 0.05, 0.04)  # m, the electromagnet's box; the cable is tied to the centre of its top face
+    capacity: float = Field(default=200.0, gt=0)  # N, the largest pull the magnet holds (§6.6)
 
 
 class Pose(LabModel):
@@ -93,6 +95,11 @@ class Vehicle(LabModel):
     def max_thrust(self) -> float:
         """Total thrust of the four motors [N]: the scale of MAVLink's normalised thrust."""
         return 4.0 * self.airframe.motor.max_thrust
+
+    def spare_lift(self, g: float = 9.81) -> float:
+        """What the vehicle can lift [N] besides itself and its gripper, keeping 20 % of its thrust in reserve (the
+        margin a fleet file must leave: ``4 max_thrust ≥ 1.2 × weight``)."""
+        return self.max_thrust / LIFT_MARGIN - (self.airframe.mass + self.gripper_mass) * g
 
     @property
     def gripper_attachment(self) -> np.ndarray:

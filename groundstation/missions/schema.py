@@ -28,8 +28,10 @@ Every step also takes ``timeout`` [s] (its default depends on the step), ``on_fa
 for ``track`` with ``point: gripper`` and for ``carry`` by one vehicle). Positions are metres, world ENU.
 
 Semantic checks after the schema: vehicles, payloads and plates exist; a grasp target names a plate; heights keep
-the grippers above ground and the quadrotors inside the geofence; a carry's carriers are distinct; one vehicle is not
-in two steps of the same parallel group.
+the grippers above ground and the quadrotors inside the geofence, and absolute targets are inside its x–y bounds; a
+carry's carriers are distinct, can lift the payload (their thrust over 1.2 less their own weight and their
+grippers') and their magnets hold 1.2 × their share of its weight; a hose step's targets are its holders' and a
+resting hose spans them off the ground; one vehicle is not in two steps of the same parallel group.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from dynamics.quadrotor import GRAVITY
 from interfaces import config_source, faults
 from interfaces import lab as gs_lab
 from interfaces.config_source import ConfigError, ConfigProblem, ConfigSource
@@ -204,6 +207,7 @@ class Goto(StepBase):
         v = c.vehicle((*where, "vehicle"), self.vehicle)
         if self.position is None or v is None:
             return
+        c.inside_fence((*where, "position"), self.position, "the target")
         c.height_ok((*where, "position"), v, self.position[2] + (v.cable.length if self.point == "gripper" else 0.0))
         if self.position[2] - (v.cable.length if self.point == "quadrotor" else 0.0) < -1e-9:
             c.problem((*where, "position"), f"z = {self.position[2]:.2f} m puts {self.vehicle}'s gripper below the "
@@ -266,11 +270,12 @@ class _PayloadStep(StepBase):
     by: list[str] = Field(min_length=1)
 
     def check(self, c: Checker, where: tuple) -> None:
-        c.payload((*where, "payload"), self.payload)
+        p = c.payload((*where, "payload"), self.payload)
         if len(set(self.by)) != len(self.by):
             c.problem((*where, "by"), "a vehicle is listed twice")
-        for k, n in enumerate(self.by):
-            c.vehicle((*where, "by", k), n)
+        carriers = [c.vehicle((*where, "by", k), n) for k, n in enumerate(self.by)]
+        if p is not None and all(v is not None for v in carriers):
+            c.can_carry((*where, "payload"), p, carriers)
 
     def flown(self, all_vehicles: list[str]) -> list[str]:
         return list(self.by)
@@ -407,6 +412,7 @@ class Hose(StepBase):
                                       f"{', '.join(holders)}")  # fmt: skip
             return
         for name, target in self.to.items():
+            c.inside_fence((*where, "to", name), target, f"{name}'s target")
             c.height_ok((*where, "to", name), c.vehicles.get(name), target[2])
         from dynamics.flexible_cable import positions  # the hose model, imported only when a mission has a hose
         from groundstation.control.hose import HoseModel
@@ -648,6 +654,32 @@ class Checker:
             self.problem(where, f"no payload {name!r} in the fleet (payloads: {', '.join(self.payloads) or 'none'})")
             return None
         return self.payloads[name]
+
+    def can_carry(self, where: tuple, payload, carriers: list) -> None:
+        """The carriers can lift the payload (their spare lift, gs_lab.Vehicle.spare_lift) and each magnet holds its
+        share of the weight with the same 20 % margin."""
+        weight = payload.total_mass * GRAVITY
+        spare = sum(v.spare_lift(GRAVITY) for v in carriers)
+        names = ", ".join(v.name for v in carriers)
+        if spare < weight:
+            own = "itself and its gripper" if len(carriers) == 1 else "themselves and their grippers"
+            self.problem(where, f"{payload.name} weighs {weight:.1f} N ({payload.total_mass:g} kg); {names} can lift "
+                                f"{max(spare, 0.0):.1f} N besides {own}, keeping 20 % of the thrust in reserve: it "
+                                "cannot fly")  # fmt: skip
+        share = gs_lab.LIFT_MARGIN * weight / len(carriers)
+        for v in carriers:
+            if v.gripper is None:
+                self.problem(where, f"{v.name} has no gripper to hold {payload.name}")
+            elif v.gripper.capacity < share:
+                self.problem(where, f"{v.name}'s magnet holds {v.gripper.capacity:g} N, less than its share of "
+                                    f"{payload.name}'s weight with a 20 % margin ({share:.1f} N)")  # fmt: skip
+
+    def inside_fence(self, where: tuple, point, what: str) -> None:
+        """``point`` within the geofence's x–y bounds (its heights are height_ok's, which knows the cables)."""
+        lo, hi = self.fence.min, self.fence.max
+        if any(x < a - 1e-9 or x > b + 1e-9 for x, a, b in zip(point[:2], lo[:2], hi[:2], strict=True)):
+            self.problem(where, f"{what} {list(point)} is outside the geofence's x–y bounds "
+                                f"({list(lo[:2])} to {list(hi[:2])})")  # fmt: skip
 
     def height_ok(self, where: tuple, v, z_top: float) -> None:
         if v is not None and z_top > self.fence.max[2]:

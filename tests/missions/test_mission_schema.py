@@ -158,3 +158,43 @@ def test_a_model_of_a_vehicle_the_fleet_does_not_have_is_reported_at_its_key(tmp
         schema.load(f)
     (problem,) = err.value.problems
     assert str(problem).startswith(f"{f}:4:3: model.q9: no vehicle 'q9'"), problem
+
+
+def _solo_cube(tmp_path, payload: str, gripper: str = "") -> Path:
+    """A copy of solo_cube's lab with the cube (and q1's gripper) changed, and a grasp-and-lift mission on it."""
+    fleet = tmp_path / "heavy.yaml"
+    fleet.write_text(f"vehicles:\n  - name: q1\n    initial: {{position: [0, 0, 0.03]}}\n{gripper}"
+                     f"world:\n  payloads:\n    - {{name: cube, shape: cube, initial: {{position: [2, 0, 0.05]}}, "
+                     f"{payload}}}\n")  # fmt: skip
+    mission = tmp_path / "lift.yaml"
+    mission.write_text(f"name: lift\nfleet: {fleet}\nsteps:\n  - takeoff: {{height: 1.5}}\n"
+                       "  - grasp: {vehicle: q1, target: cube/top}\n  - lift: {payload: cube, by: [q1]}\n")  # fmt: skip
+    return mission
+
+
+def test_fleet_run_refuses_a_payload_its_carriers_cannot_lift_before_anything_starts(tmp_path):
+    """The issue's case: a 25 kg cube for one 0.75 kg drone passed validation, flew and failed with exit 1. Now exit 2
+    at the lift step's payload, and no run directory."""
+    mission = _solo_cube(tmp_path, "mass: 25")
+    res = subprocess.run([FLEET, "--runs-root", str(tmp_path / "runs"), "run", str(mission)], capture_output=True,
+                         text=True, timeout=60)  # fmt: skip
+    assert res.returncode == 2, res.stdout + res.stderr
+    expected = (
+        f"{mission}:6:21: steps[2].lift.payload: cube weighs 245.2 N (25 kg); q1 can lift 8.2 N besides itself "
+        "and its gripper, keeping 20 % of the thrust in reserve: it cannot fly"
+    )
+    assert expected in res.stderr
+    assert "q1's magnet holds 200 N, less than its share of cube's weight with a 20 % margin (294.3 N)" in res.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_magnet_weaker_than_its_share_of_the_payload_and_a_target_outside_the_geofence_are_refused(tmp_path):
+    mission = _solo_cube(tmp_path, "mass: 0.3", gripper="    gripper: {capacity: 2.0}\n")
+    with pytest.raises(ConfigError, match=r"q1's magnet holds 2 N, less than its share of cube's weight with a 20 % "
+                                          r"margin \(3\.5 N\)"):  # fmt: skip
+        schema.load(mission)
+    f = tmp_path / "far.yaml"
+    f.write_text(HEAD + "  - goto: {vehicle: q1, position: [7, 0, 1]}\n")
+    with pytest.raises(ConfigError, match=r"steps\[0\]\.goto\.position: the target \[7\.0, 0\.0, 1\.0\] is outside "
+                                          r"the geofence's x–y bounds"):  # fmt: skip
+        schema.load(f)
