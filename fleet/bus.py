@@ -8,6 +8,8 @@ Keys, under ``<prefix>/`` (the fleet file's ``zenoh.prefix``, e.g. ``skyhook/<ru
     sim/fault/<kind>     queryables: runtime faults (JSON payload), replied with {"ok": bool, "message": str}
     gs/alive             liveliness token of a ground station that takes part in lockstep (its ticks and acks go
                          over the lockstep link, fleet.lockstep)
+    gs/bye               subscribed: that ground station's goodbye, put just before its token goes (it left on
+                         purpose; a token gone without it is a ground station that died)
 Control-relevant publishers use blocking congestion control so nothing is dropped silently.
 """
 
@@ -21,6 +23,7 @@ import zenoh
 
 from interfaces.zenoh_session import (
     GS_ALIVE,
+    GS_BYE,
     MOCAP_FRAME,
     SIM_CLOCK,
     SIM_EVENT,
@@ -41,10 +44,12 @@ class WorldBus:
             for name in (MOCAP_FRAME, SIM_CLOCK, SIM_TRUTH, SIM_EVENT)
         }
         self.gs_present = threading.Event()
+        self.gs_said_bye = threading.Event()  # the present ground station's goodbye (cleared when one registers)
         self.gs_generation = 0  # incremented each time a ground station (re)registers
         self.fault_requests: queue.SimpleQueue = queue.SimpleQueue()
         self._subs = [
             self.session.liveliness().declare_subscriber(key(self.prefix, GS_ALIVE), self._on_alive, history=True),
+            self.session.declare_subscriber(key(self.prefix, GS_BYE), lambda _sample: self.gs_said_bye.set()),
         ]
         self._queryable = self.session.declare_queryable(key(self.prefix, SIM_FAULT, "*"), self._on_fault_query)
 
@@ -56,6 +61,7 @@ class WorldBus:
     def _on_alive(self, sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
             self.gs_generation += 1
+            self.gs_said_bye.clear()
             self.gs_present.set()
         else:
             self.gs_present.clear()

@@ -10,6 +10,11 @@
 4. Everything stops; the ground station's exit code is the command's (0 succeeded, 1 failed or aborted, 3 a
    process would not start or the lab was lost).
 
+A ground station that dies (killed by a signal, or crashed: an exit code it never gives) leaves the vehicles to
+their failsafes: the world, told nothing, steps on until every vehicle is disarmed (fleet.world), and this command
+then writes the run's summary itself — outcome ``aborted``, which process died and how, where each vehicle ended,
+the recording made whole up to the cut (groundstation.missions.recording.recover) — and exits 3.
+
 The run directory ``runs/<timestamp>-<mission>/`` then holds the resolved fleet and mission, one log per process,
 ``recording.mcap``, ``summary.json`` and the plots.
 """
@@ -17,6 +22,7 @@ The run directory ``runs/<timestamp>-<mission>/`` then holds the resolved fleet 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -105,7 +111,7 @@ def run_mission(
             60.0, world_up=False, on_started=lambda: flight.append(_GroundStation(cmd, run_dir, quiet))
         ):
             return EXIT_INFRA, run_dir
-        return _fly(flight[0], run, stop, emit), run_dir
+        return _fly(flight[0], run, stop, emit, mission, run_dir), run_dir
     finally:
         for gs in flight:
             gs.close()
@@ -193,7 +199,17 @@ class _GroundStation:
         self._log.close()
 
 
-def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, emit) -> int:
+def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, emit, mission, run_dir: Path) -> int:
+    code = _watch(flight, run, stop, emit)
+    if code is None:
+        return EXIT_FAILED
+    if code < 0 or code not in (EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA):  # a signal, or a crash
+        return _after_ground_station_died(code, run, emit, mission, run_dir)
+    return code
+
+
+def _watch(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, emit) -> int | None:
+    """The ground station's exit code, reporting fleet processes that die meanwhile; None if interrupted."""
     gs = flight.proc
     reported: set[str] = set()
     while gs.poll() is None:
@@ -201,7 +217,7 @@ def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, 
             emit({"event": "interrupted", "text": "fleet run: interrupted; stopping the ground station and the fleet"})
             gs.terminate()
             gs.wait(10)
-            return EXIT_FAILED
+            return None
         for child in run.children:
             if child.name not in reported and child.proc is not None and child.proc.poll() is not None:
                 if child.name == "world" and child.proc.returncode == 0:
@@ -212,3 +228,80 @@ def _fly(flight: _GroundStation, run: launcher.FleetRun, stop: threading.Event, 
                       "log_tail": child.tail()})  # fmt: skip
     flight.reader.join(5.0)
     return gs.returncode
+
+
+FAILSAFE_WAIT = 120.0  # s of wall time for the world to see the vehicles' failsafes through (fleet.world)
+
+
+def _after_ground_station_died(code: int, run: launcher.FleetRun, emit, mission, run_dir: Path) -> int:
+    """The run's end when its ground station died: wait for the world to watch the failsafes through, make the
+    recording whole, add the truth log, and write the summary the ground station could not."""
+    from groundstation.missions.recording import Recorder, recover
+
+    how = f"was killed by {signal.Signals(-code).name}" if code < 0 else f"crashed (exit code {code})"
+    emit({"event": "process_died", "process": "groundstation", "exit_code": code,
+          "text": f"fleet run: the ground station {how}; the vehicles' failsafes act, the world steps on until "
+                  "they are disarmed"})  # fmt: skip
+    world = next((c for c in run.children if c.name == "world"), None)
+    if world is not None and world.proc is not None:
+        try:
+            world.proc.wait(FAILSAFE_WAIT)
+        except subprocess.TimeoutExpired:
+            emit({"event": "failsafe_timeout", "text": f"fleet run: the world still steps after {FAILSAFE_WAIT:.0f} s"
+                  "; stopping it"})  # fmt: skip
+    events = _world_events(run_dir / "world.log")
+    lost = next((e for e in events if e.get("kind") == "gs_lost"), {})
+    end = next((e for e in reversed(events) if e.get("kind") == "failsafe_end"), None)
+    recording = run_dir / "recording.mcap"
+    cut = recover(recording) if recording.exists() else None
+    truth = run_dir / "truth.bin"
+    if cut is not None and truth.exists():  # the truth log goes into the recording, as after a normal run
+        _append_truth(recording, truth, Recorder)
+    vehicles = (end or {}).get("vehicles", {})
+    safe = bool(vehicles) and all(not v["armed"] and v["on_ground"] for v in vehicles.values())
+    ends = ", ".join(f"{n} {'disarmed' if not v['armed'] else 'ARMED'} at z = {v['z_m']:.2f} m"
+                     for n, v in vehicles.items()) or "unknown (the world did not report)"  # fmt: skip
+    message = (
+        f"the ground station {how} at t = {lost.get('t', float('nan')):.3f} s; the failsafes "
+        f"{'brought every vehicle down' if safe else 'did not bring every vehicle down'}: {ends}"
+    )
+    summary = {
+        "mission": mission.name, "outcome": "aborted", "message": message, "exit_code": EXIT_INFRA,
+        "seed": mission.lab.seed, "cut": {"process": "groundstation", "how": how, "t_s": lost.get("t"),
+                                          "recording": cut, "failsafe": end},
+        "events": events,
+    }  # fmt: skip
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    emit({"event": "summary", "text": f"\nmission {mission.name}: ABORTED — {message}\n  run directory: {run_dir}"})
+    return EXIT_INFRA
+
+
+def _world_events(log: Path) -> list[dict]:
+    """The world's events (its log's ``event {json}`` lines), oldest first."""
+    out = []
+    if not log.exists():
+        return out
+    for line in log.read_text(errors="replace").splitlines():
+        _, sep, body = line.partition("event {")
+        if sep:
+            try:
+                out.append(json.loads("{" + body))
+            except json.JSONDecodeError:
+                continue
+    return out
+
+
+def _append_truth(recording: Path, truth: Path, recorder_type) -> None:
+    """Rewrite ``recording`` with the truth log added on /truth (the recovered file is finished; MCAP appends by
+    rewriting)."""
+    from mcap.reader import make_reader
+
+    from groundstation.missions.recording import TOPICS
+
+    tmp = recording.with_suffix(".tmp")
+    with recording.open("rb") as f, recorder_type(tmp) as out:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic in TOPICS:
+                out.write(channel.topic, message.log_time // 1000, json.loads(message.data))
+        out.add_truth_log(truth)
+    os.replace(tmp, recording)

@@ -57,6 +57,9 @@ DEAD_AFTER = 2.0  # s of wall time without a reply before a vehicle is declared 
 ACK_TIMEOUT = 10.0  # s of wall time a registered ground station may take to acknowledge a tick
 STATS_PERIOD = 1.0  # s of wall time between stats-file writes
 RESYNC_AFTER = 0.02  # s behind the real-time schedule before the world gives up catching up (16 steps)
+BYE_GRACE = 0.2  # s of wall time a leaving ground station's goodbye may trail its token
+FAILSAFE_WINDOW = 30.0  # s simulated the world steps on for the vehicles' failsafes after a ground station died
+GROUND_Z = 0.1  # m: a vehicle's centre this low is on the ground
 
 
 # Where a step's wall time goes (µs percentiles in the stats file): waiting for the ground station's ack (once per
@@ -150,6 +153,8 @@ class World:
         # acknowledged and stop (`fleet run`: the truth log then ends at the same tick in every run of a seed).
         self.stop_with_gs = stop_with_gs
         self.final_tick: int | None = None
+        self._failsafe_since: float | None = None  # s: a ground station died then; the failsafes are being watched
+        self._disarmed_since: float | None = None
         self.stats_file = stats_file
         self.tick = 0
         self.events: list[Event] = []
@@ -265,6 +270,8 @@ class World:
                 self._collect_replies(waiting)
         self.tick += 1
         self.timing.add(TICK, time.perf_counter() - tick_start)
+        if self._failsafe_since is not None:
+            self._watch_failsafes(k)
         if self.final_tick is not None and k >= self.final_tick:
             self._stop = True
         if time.monotonic() >= self._next_stats:
@@ -293,9 +300,18 @@ class World:
 
     def _gs_left(self, k: int, reason: str) -> None:
         self._gs_expected_from = None
-        self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": reason}))
+        said_bye = self.bus is not None and self.bus.gs_said_bye.wait(BYE_GRACE)
+        self._emit(Event(self.physics.time, "gs_lost", None, {"tick": k, "reason": reason, "goodbye": said_bye}))
         if not self.stop_with_gs:
             log.warning("ground station lost (%s); continuing without it", reason)
+            return
+        if not said_bye:
+            # It died: the vehicles are on their own. Step on, recording, until their failsafes have put every one
+            # on the ground disarmed (or FAILSAFE_WINDOW has passed), so what they did is in the truth log.
+            self._failsafe_since = self.physics.time
+            log.error("ground station lost without a goodbye (%s) at t = %.3f s: the vehicles' failsafes act; "
+                      "stepping on until every vehicle is disarmed (at most %.0f s)", reason, self.physics.time,
+                      FAILSAFE_WINDOW)  # fmt: skip
             return
         acked = -1
         if self.link is not None:
@@ -304,6 +320,29 @@ class World:
         self.final_tick = acked + 1
         log.info("ground station gone (%s) after acknowledging tick %d; stopping after tick %d", reason, acked,
                  self.final_tick)  # fmt: skip
+
+    def _watch_failsafes(self, k: int) -> None:
+        """After a ground station died: stop once every vehicle has been disarmed for a second, or at the window's
+        end, with an event saying where each one ended."""
+        t = self.physics.time
+        armed = self.hil.armed & self.physics.alive
+        if armed.any():
+            self._disarmed_since = None
+        elif self._disarmed_since is None:
+            self._disarmed_since = t
+        done = self._disarmed_since is not None and t - self._disarmed_since >= 1.0
+        if not done and t - self._failsafe_since < FAILSAFE_WINDOW:
+            return
+        x = self.physics.data.xpos[self.physics.body]
+        ends = {
+            name: {"armed": bool(self.hil.armed[i]), "alive": bool(self.physics.alive[i]),
+                   "z_m": round(float(x[i, 2]), 3), "on_ground": bool(x[i, 2] < GROUND_Z)}
+            for i, name in enumerate(self.hil.names)
+        }  # fmt: skip
+        self._emit(Event(t, "failsafe_end", None, {"after_s": round(t - self._failsafe_since, 3), "vehicles": ends}))
+        log.info("failsafes done after %.1f s: %s", t - self._failsafe_since, ends)
+        self._failsafe_since = None
+        self.final_tick = k
 
     def _take_fault_requests(self) -> None:
         if self.fault_requests is None:

@@ -17,6 +17,7 @@ SIM_TRUTH = "sim/truth"  # world, every tick; evaluation only
 SIM_EVENT = "sim/event"  # world, JSON events
 SIM_FAULT = "sim/fault"  # world's queryables, one per fault kind: sim/fault/<kind>
 GS_ALIVE = "gs/alive"  # liveliness token of a ground station that takes part in lockstep
+GS_BYE = "gs/bye"  # put by a lockstep ground station just before it undeclares gs/alive: it leaves on purpose
 GS_STATE = "gs/state"  # ground station, one key per vehicle: gs/state/<vehicle>; congestion control DROP
 
 

@@ -21,7 +21,7 @@ import threading
 import zenoh
 
 from interfaces import wire
-from interfaces.zenoh_session import GS_ALIVE, GS_STATE, MOCAP_FRAME, SIM_FAULT, key, session_config
+from interfaces.zenoh_session import GS_ALIVE, GS_BYE, GS_STATE, MOCAP_FRAME, SIM_FAULT, key, session_config
 
 
 class GroundBus:
@@ -82,6 +82,9 @@ class GroundBus:
 
     def close(self) -> None:
         if self._token is not None:
+            # Said before the token goes: the world tells a ground station that left from one that died (it
+            # then steps on for the vehicles' failsafes, fleet.world).
+            self.session.put(key(self.prefix, GS_BYE), b"")
             self._token.undeclare()
         for sub in self._subs:
             sub.undeclare()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 from collections.abc import Iterator
 from pathlib import Path
@@ -249,14 +250,21 @@ def _encode(message: dict) -> bytes:
         return json.dumps(jsonable(message), separators=(",", ":"), allow_nan=False).encode()
 
 
+# Chunks small enough that a recording cut by a SIGKILL loses little: ~10 messages of ~250 B a tick fill one in
+# about 0.1–0.3 s of flight, and the file is flushed whenever the writer has put a chunk out, so each chunk is on disk
+# (in the page cache: a killed process loses nothing it wrote) when it is done.
+CHUNK_SIZE = 64 * 1024  # bytes, uncompressed
+
+
 class Recorder:
     """MCAP file with JSON-encoded messages and a JSON Schema per channel (readable with the `mcap` package and
-    Foxglove). Every topic of :data:`TOPICS` has its channel from the start, even if nothing is written on it."""
+    Foxglove). Every topic of :data:`TOPICS` has its channel from the start, even if nothing is written on it.
+    A file its writer never finished (a killed process) is made whole again by :func:`recover`."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._file = self.path.open("wb")
-        self._writer = Writer(self._file, compression=_compression())
+        self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=_compression())
         self._writer.start(profile="", library="skyhook")
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
@@ -265,6 +273,8 @@ class Recorder:
             self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
             self._sequence[topic] = 0
         self._closed = False
+        self._file.flush()
+        self._written = self._file.tell()
 
     def write(self, topic: str, t_us: int, message: dict) -> None:
         """Write ``message`` on ``topic`` (one of :data:`TOPICS`) at simulated time ``t_us`` [µs]."""
@@ -278,6 +288,10 @@ class Recorder:
         t_ns = int(t_us) * 1000
         self._writer.add_message(self._channels[topic], t_ns, data, t_ns, sequence=self._sequence[topic])
         self._sequence[topic] += 1
+        written = self._file.tell()
+        if written != self._written:  # the writer put a chunk out: hand it to the OS now, not when the buffer fills
+            self._file.flush()
+            self._written = written
 
     def add_truth_log(self, path: Path) -> int:
         """Write every complete frame of the world's truth log on ``/truth`` at its simulated time; returns how many."""
@@ -303,3 +317,56 @@ class Recorder:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def recover(path: Path) -> dict:
+    """Make the MCAP file at ``path``, which its writer never finished (no summary, a cut chunk: the mcap reader
+    refuses it), whole again: every schema, channel and message of its complete chunks is written to a finished file
+    at ``path``; the cut original is kept as ``<name>.cut.mcap``. Returns {"messages", "last_time_us", "cut_bytes"}
+    (the bytes of the last, incomplete record). A finished file is left as it is (its messages counted)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is not None and summary.statistics is not None:
+                stats = summary.statistics
+                return {"messages": stats.message_count, "last_time_us": stats.message_end_time // 1000,
+                        "cut_bytes": 0}  # fmt: skip
+    except (McapError, ValueError, EOFError, OSError):
+        pass
+    cut = path.with_name(path.stem + ".cut.mcap")
+    os.replace(path, cut)
+    schemas, channels, messages = {}, {}, []
+    read = 0
+    with cut.open("rb") as f:
+        try:
+            for record in StreamReader(f).records:
+                read = f.tell()
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except (McapError, ValueError, EOFError, struct.error):
+            pass  # the cut: what came before it is whole
+    size = cut.stat().st_size
+    with path.open("wb") as out:
+        writer = Writer(out, chunk_size=CHUNK_SIZE, compression=_compression())
+        writer.start(profile="", library="skyhook (recovered)")
+        schema_ids = {k: writer.register_schema(v.name, v.encoding, v.data) for k, v in schemas.items()}
+        channel_ids = {k: writer.register_channel(v.topic, v.message_encoding, schema_ids.get(v.schema_id, 0),
+                                                  v.metadata) for k, v in channels.items()}  # fmt: skip
+        last = 0
+        for m in messages:
+            if m.channel_id in channel_ids:
+                writer.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+                last = max(last, m.log_time)
+        writer.finish()
+    return {"messages": len(messages), "last_time_us": last // 1000, "cut_bytes": size - read}

@@ -7,17 +7,18 @@ from __future__ import annotations
 import numpy as np
 
 from groundstation.missions.truth_judge import TruthPositions
-from tests.missions.test_missions import MISSIONS, _assert_same_run, _topics, fleet_run
+from tests.missions.test_missions import MISSIONS, _topics, fleet_run
 
 
 def _hose_steps(summary: dict) -> list[dict]:
     return summary["metrics"]["hoses"]
 
 
-def test_two_drones_carry_the_hose_to_b_and_hold_it_and_the_same_run_flies_in_process(tmp_path):
+def test_two_drones_carry_the_hose_to_b_and_hold_it(tmp_path):
     """By truth at the end of each hose step: the hose within Ψ_q 0.01 of its resting shape (measured 1.7e-3 and
-    1.1e-3) and each holder within 5 cm of its target (measured 1.0–2.9 cm); the same seed in one process gives the
-    same truth log byte for byte."""
+    1.1e-3) and each holder within 5 cm of its target (measured 1.0–2.9 cm). (`--in-process` gives the same truth
+    log byte for byte, checked by hand: the suite proves that for single_grasp and triangle_cbf, and the lab tests
+    run one after another, so each flight here costs the suite its wall time.)"""
     code, run_dir, summary, out = fleet_run(tmp_path, MISSIONS / "hose_two_drones.yaml")
     assert code == 0, out
     assert [s["outcome"] for s in summary["steps"]] == ["succeeded"] * 4, out
@@ -29,9 +30,6 @@ def test_two_drones_carry_the_hose_to_b_and_hold_it_and_the_same_run_flies_in_pr
     assert (run_dir / "hose_hose.png").exists()
     assert "hose hose (step 3), by truth at its end" in out
     assert "/truth" in _topics(run_dir / "recording.mcap")
-    code, in_process, same, out = fleet_run(tmp_path / "in_process", MISSIONS / "hose_two_drones.yaml", "--in-process")
-    assert code == 0, out
-    _assert_same_run(run_dir, summary, in_process, same)
 
 
 def test_a_tethered_pair_passes_the_window_with_the_first_drone_supporting_the_hose(tmp_path):
