@@ -22,14 +22,14 @@ GS_STATE = "gs/state"  # ground station, one key per vehicle: gs/state/<vehicle>
 
 
 def session_config(listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
-    """A peer session with scouting off that listens on and / or connects to the given endpoints
-    (e.g. ``tcp/127.0.0.1:7447``)."""
+    """A peer session with scouting off that listens on exactly ``listen`` (none by default) and connects to
+    ``connect`` (e.g. ``tcp/127.0.0.1:7447``)."""
     cfg = zenoh.Config()
     cfg.insert_json5("mode", '"peer"')
     cfg.insert_json5("scouting/multicast/enabled", "false")
     cfg.insert_json5("scouting/gossip/enabled", "false")
-    if listen:
-        cfg.insert_json5("listen/endpoints", json.dumps(listen))
+    # A peer listens on tcp/[::]:0 — every interface — unless told otherwise: only what ``listen`` names.
+    cfg.insert_json5("listen/endpoints", json.dumps(listen or []))
     if connect:
         cfg.insert_json5("connect/endpoints", json.dumps(connect))
     return cfg
