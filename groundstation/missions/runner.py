@@ -5,7 +5,8 @@ Each tick: the current step's generator (or every generator of a parallel group)
 station runs the tick, then the runner samples what the ground station sees into the :class:`~.runlog.RunLog`
 (50 Hz) and the MCAP recording. A step that fails (its completion test cannot pass, or its timeout expires) with
 ``on_fail: abort`` aborts the mission: every carry and hose law ends, every vehicle in the air is brought to a hover
-where it is and, after ``ABORT_HOVER`` seconds, landed; the runner waits until they have disarmed.
+where it is and, after ``ABORT_HOVER`` seconds, landed (a vehicle whose link was lost in flight fails the step it
+flew in and is left to its own failsafe); the runner waits until they have disarmed.
 
 Outcome: ``succeeded`` (every step passed or failed with ``on_fail: continue``), ``failed`` (a step failed and the
 safe landing worked), ``aborted`` (the landing itself did not finish). Progress lines go to ``say``.
@@ -53,6 +54,8 @@ class MissionRunner:
         self._was_slack = dict.fromkeys(self.log.vehicles, False)
         self._events_seen = 0
         self._ticks = 0
+        self.lost: dict[str, str] = {}  # vehicle → why: its link was lost in flight (its own failsafe flies it now)
+        self._lost_reported = 0
         if recorder is not None:
             gs.frame_listeners.append(self._record_frame)
 
@@ -121,6 +124,10 @@ class MissionRunner:
                     if self.gs.t - rec.t_start > timeout:
                         gen.close()
                         raise steps.StepFailedError(f"timed out after {timeout:g} s")
+                    if len(self.lost) > self._lost_reported:  # a vehicle lost in flight fails whatever is flying
+                        self._lost_reported = len(self.lost)
+                        gen.close()
+                        raise steps.StepFailedError("; ".join(self.lost.values()))
                     next(gen)
                 except StopIteration:
                     rec.outcome, rec.t_end = Outcome.SUCCEEDED, self.gs.t
@@ -151,6 +158,8 @@ class MissionRunner:
         while self._events_seen < len(gs.events):
             ev = gs.events[self._events_seen]
             self._events_seen += 1
+            if ev.kind == "link_lost" and ev.vehicle is not None and gs.vehicles[ev.vehicle].manager.telemetry.armed:
+                self.lost.setdefault(ev.vehicle, ev.message)
             self.log.events.append((ev.t, ev.kind, ev.vehicle, ev.message))
             if self.recorder is not None:
                 self.recorder.write(
@@ -167,7 +176,10 @@ class MissionRunner:
             gs.end_carry(g.payload)
         for h in list(gs.hoses):
             gs.end_hose(h.hose)
-        airborne = [v for v in gs.vehicles.values() if v.manager.telemetry.armed and v.state is not None]
+        airborne = [v for v in gs.vehicles.values() if v.manager.telemetry.armed and v.state is not None
+                    and v.name not in self.lost]  # fmt: skip
+        for name in self.lost:
+            self.say(f"abort: {name} is out of reach (link lost): its own failsafe flies it")
         for v in airborne:
             v.carried_mass = 0.0
             v.hover(gs.t)
@@ -181,7 +193,8 @@ class MissionRunner:
             self.tick()
         landed = not any(v.manager.telemetry.armed for v in airborne)
         self.outcome = Outcome.FAILED if landed else Outcome.ABORTED
-        self.say("abort: every vehicle landed and disarmed" if landed else "abort: not every vehicle disarmed in 40 s")
+        reachable = "every vehicle in reach" if self.lost else "every vehicle"
+        self.say(f"abort: {reachable} landed and disarmed" if landed else "abort: not every vehicle disarmed in 40 s")
 
     # --- the record ------------------------------------------------------------------------------------------
     def _rtf(self) -> float:

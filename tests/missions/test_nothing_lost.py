@@ -18,22 +18,8 @@ from tests.missions.test_missions import FLEET, MISSIONS
 
 
 def test_a_ground_station_killed_during_the_place_step_ends_in_the_failsafe_with_a_summary_and_its_record(tmp_path):
-    runs = tmp_path / "runs"
-    out = tmp_path / "out.txt"
-    with out.open("w") as sink:
-        run = subprocess.Popen([FLEET, "--runs-root", str(runs), "run", str(MISSIONS / "single_grasp.yaml")],
-                               stdout=sink, stderr=subprocess.STDOUT, text=True)  # fmt: skip
-        deadline = time.monotonic() + 300
-        while "place cube" not in out.read_text() and time.monotonic() < deadline and run.poll() is None:
-            time.sleep(0.05)
-        run_dir = next(runs.iterdir())
-        gs = subprocess.run(["pgrep", "-f", f"groundstation run {MISSIONS / 'single_grasp.yaml'}"],
-                            capture_output=True, text=True).stdout.split()  # fmt: skip
-        assert gs, out.read_text()
-        for pid in gs:
-            subprocess.run(["kill", f"-{signal.SIGKILL.value}", pid])
-        code = run.wait(240)
-    text = out.read_text()
+    code, text, run_dir = _fly_and_kill(tmp_path, "single_grasp.yaml", "place cube",
+                                        f"groundstation run {MISSIONS / 'single_grasp.yaml'}")  # fmt: skip
     assert code == 3, text
     assert "the ground station was killed by SIGKILL" in text and "ABORTED" in text
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -61,3 +47,40 @@ def test_a_ground_station_killed_during_the_place_step_ends_in_the_failsafe_with
     t = truth.time_us * 1e-6
     assert z[np.searchsorted(t, cut["t_s"])] > 0.3
     assert z[-1] < 0.1 and t[-1] > cut["t_s"] + 2.0
+
+
+def _fly_and_kill(tmp_path, mission: str, when: str, pattern: str, after: float = 0.0):
+    """`fleet run MISSION`, SIGKILL of the processes matching ``pattern`` once the output shows ``when`` (and
+    ``after`` seconds more); (exit code, output, run directory)."""
+    runs, out = tmp_path / "runs", tmp_path / "out.txt"
+    with out.open("w") as sink:
+        run = subprocess.Popen([FLEET, "--runs-root", str(runs), "run", str(MISSIONS / mission)], stdout=sink,
+                               stderr=subprocess.STDOUT, text=True)  # fmt: skip
+        deadline = time.monotonic() + 300
+        while when not in out.read_text() and time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.05)
+        time.sleep(after)
+        pids = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True).stdout.split()
+        assert pids, out.read_text()
+        for pid in pids:
+            subprocess.run(["kill", f"-{signal.SIGKILL.value}", pid])
+        code = run.wait(240)
+    return code, out.read_text(), next(runs.iterdir())
+
+
+def test_a_firmware_killed_mid_carry_fails_the_carry_and_the_other_vehicle_lands(tmp_path):
+    """q1's firmware SIGKILLed 1 s into the plank's carry: its link is lost, which fails the carry step at once
+    (before, the carry and the place went on and "succeeded" with the payload 1 m off), the abort lands q2 and does
+    not wait for q1, which is out of reach; `fleet run` names the process that died. Exit 1: the mission failed."""
+    code, out, run_dir = _fly_and_kill(tmp_path, "two_drone_plank.yaml", "carry plank", "vehicle-fw --instance 1 ",
+                                       after=1.0)  # fmt: skip
+    assert code == 1, out
+    assert "fleet run: q1 exited with code -9" in out
+    summary = json.loads((run_dir / "summary.json").read_text())
+    carry = next(s for s in summary["steps"] if s["kind"] == "carry")
+    assert carry["outcome"] == "failed" and "q1: link lost" in carry["message"], carry
+    assert "abort: q1 is out of reach (link lost)" in out and "every vehicle in reach landed and disarmed" in out
+    truth = TruthPositions.load(run_dir / "truth.bin")
+    assert truth.positions["q2"][-1, 2] < 0.1  # q2 landed by the abort
+    with (run_dir / "recording.mcap").open("rb") as f:  # the ground station closed its record as usual
+        assert make_reader(f).get_summary().statistics.message_count > 1000
