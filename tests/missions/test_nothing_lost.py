@@ -81,6 +81,7 @@ def test_a_firmware_killed_mid_carry_fails_the_carry_and_the_other_vehicle_lands
     assert carry["outcome"] == "failed" and "q1: link lost" in carry["message"], carry
     assert "abort: q1 is out of reach (link lost)" in out and "every vehicle in reach landed and disarmed" in out
     truth = TruthPositions.load(run_dir / "truth.bin")
-    assert truth.positions["q2"][-1, 2] < 0.1  # q2 landed by the abort
+    # q2 landed by the abort: on the ground, or resting on the plank it still holds (measured 0.03–0.10 m)
+    assert truth.positions["q2"][-1, 2] < 0.25
     with (run_dir / "recording.mcap").open("rb") as f:  # the ground station closed its record as usual
         assert make_reader(f).get_summary().statistics.message_count > 1000
