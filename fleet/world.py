@@ -59,7 +59,7 @@ STATS_PERIOD = 1.0  # s of wall time between stats-file writes
 RESYNC_AFTER = 0.02  # s behind the real-time schedule before the world gives up catching up (16 steps)
 BYE_GRACE = 0.2  # s of wall time a leaving ground station's goodbye may trail its token
 FAILSAFE_WINDOW = 30.0  # s simulated the world steps on for the vehicles' failsafes after a ground station died
-GROUND_Z = 0.1  # m: a vehicle's centre this low is on the ground
+GROUND_Z = 0.3  # m: a vehicle centre this low is down (on the ground, or resting on the payload it held)
 
 
 # Where a step's wall time goes (µs percentiles in the stats file): waiting for the ground station's ack (once per
