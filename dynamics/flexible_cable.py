@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from dynamics import so3
 from dynamics.quadrotor import GRAVITY
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -249,7 +250,7 @@ def project(y: np.ndarray, p: CableParams) -> np.ndarray:
     s = CableState.unpack(y.copy(), p)
     q = s.q / np.linalg.norm(s.q, axis=1, keepdims=True)
     omega = s.omega - np.einsum("ij,ij->i", s.omega, q)[:, None] * q
-    R = np.array([_nearest_rotation(R) for R in s.R]).reshape(-1, 3, 3)
+    R = np.array([so3.project(R) for R in s.R]).reshape(-1, 3, 3)
     return CableState(s.x0, s.v0, q, omega, R, s.Omega).pack()
 
 
@@ -287,8 +288,3 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
-
-
-def _nearest_rotation(R: np.ndarray) -> np.ndarray:
-    U, _s, Vt = np.linalg.svd(R)
-    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dynamics import so3
 from dynamics.flexible_cable import CableParams, CableState, _system, forces_on_joints, mass_matrix, thrust_vectors
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -66,14 +67,14 @@ def retract(yd: CableState, dx: np.ndarray, p: CableParams) -> CableState:
     Ω_j = δΩ_j + R_jᵀ R_jd Ω_jd. The error's components against (7.20) are dropped."""
     n, nq = p.n, len(p.attached)
     dx0, xi, dv, dw = dx[0:3], dx[3 : 3 + 3 * n].reshape(n, 3), dx[3 + 3 * n : 6 + 3 * n], dx[6 + 3 * n : 6 + 6 * n]
-    q = np.array([_rotation(x) @ q for x, q in zip(xi, yd.q, strict=True)])
+    q = np.array([so3.exp(x) @ q for x, q in zip(xi, yd.q, strict=True)])
     omega = dw.reshape(n, 3) + _project(q, yd.omega)
     omega -= np.einsum("ij,ij->i", omega, q)[:, None] * q
     R, Omega = yd.R.copy(), yd.Omega.copy()
     if len(dx) > 6 + 6 * n:
         eta = dx[6 + 6 * n : 6 + 6 * n + 3 * nq].reshape(nq, 3)
         dW = dx[6 + 6 * n + 3 * nq :].reshape(nq, 3)
-        R = np.array([Rd @ _rotation(e) for Rd, e in zip(yd.R, eta, strict=True)])
+        R = np.array([Rd @ so3.exp(e) for Rd, e in zip(yd.R, eta, strict=True)])
         Omega = dW + np.einsum("jba,jb->ja", R, np.einsum("jab,jb->ja", yd.R, yd.Omega))
     tether = p.tethered
     return CableState(yd.x0 if tether else yd.x0 + dx0, yd.v0 if tether else yd.v0 + dv, q, omega, R, Omega)
@@ -182,12 +183,3 @@ def _cable_variation(yd: CableState, Fd: np.ndarray, dx: np.ndarray, dF: np.ndar
 def _project(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """P(q_i) v_i row by row."""
     return v - np.einsum("ia,ia->i", q, v)[:, None] * q
-
-
-def _rotation(w: np.ndarray) -> np.ndarray:
-    """exp(w^×) (Rodrigues)."""
-    th = float(np.linalg.norm(w))
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if th < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(th) / th * K + (1.0 - np.cos(th)) / th**2 * K @ K

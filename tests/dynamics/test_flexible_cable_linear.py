@@ -11,6 +11,7 @@ from scipy.linalg import null_space
 from dynamics import flexible_cable as fc
 from dynamics import flexible_cable_flatness as fcf
 from dynamics import flexible_cable_linear as fcl
+from dynamics import so3
 from tests.dynamics.test_flexible_cable import FLAT_CASES, _flat_outputs
 
 EPS = 1e-6  # finite-difference step in the error coordinates
@@ -162,9 +163,7 @@ def test_printed_7_23_constraint_is_not_carried_along():
         C = lin.C.copy()
         n = p.n
         for i in range(n):
-            qx = np.array([[0, -ref.state.q[i, 2], ref.state.q[i, 1]], [ref.state.q[i, 2], 0, -ref.state.q[i, 0]],
-                           [-ref.state.q[i, 1], ref.state.q[i, 0], 0]])  # fmt: skip
-            C[n + i, 3 + 3 * i : 6 + 3 * i] = -ref.state.omega[i] @ qx
+            C[n + i, 3 + 3 * i : 6 + 3 * i] = -ref.state.omega[i] @ so3.hat(ref.state.q[i])
         return C
 
     for make, invariant in ((lambda r, lin: lin.C, True), (printed, False)):
@@ -186,6 +185,6 @@ def test_printed_7_21_attitude_blocks_belong_to_another_angular_velocity_error()
     printed = lin.A.copy()
     for j, W in enumerate(yd.Omega):
         r = 6 + 6 * p.n + 3 * j
-        printed[r : r + 3, r : r + 3] = -np.array([[0, -W[2], W[1]], [W[2], 0, -W[0]], [-W[1], W[0], 0]])
+        printed[r : r + 3, r : r + 3] = -so3.hat(W)
     assert _relative(lin.A @ N, fd_A) < 1e-8
     assert _relative(printed @ N, fd_A) > 1e-6
