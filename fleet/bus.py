@@ -35,9 +35,10 @@ from interfaces.zenoh_session import (
 
 
 class WorldBus:
-    def __init__(self, endpoint: str, prefix: str):
+    def __init__(self, endpoint: str, prefix: str, security=None):
+        """``security``: the world's interfaces.lab.ZenohSecurity (users, access control, TLS), or None."""
         self.prefix = prefix.rstrip("/")
-        self.session = zenoh.open(session_config(listen=[endpoint]))
+        self.session = zenoh.open(session_config(listen=[endpoint], security=security, prefix=self.prefix))
         block = zenoh.CongestionControl.BLOCK
         self._pub = {
             name: self.session.declare_publisher(key(self.prefix, name), congestion_control=block)

@@ -7,10 +7,13 @@
     fleet ps [--json]
     fleet check FLEET.yaml
     fleet run MISSION.yaml [--seed N] [--clock lockstep|realtime] [--controller C] [--in-process] [--json]
+                   [--impair VEHICLE:loss=P,latency=S,duplicate=P,reorder=P[,hold]]
+    fleet faults MISSION.yaml [--only NAME,…] [--out DIR] [--json]   the fault catalogue (docs/faults.md)
     fleet campaign MISSION.yaml --trials N [--controllers geopd,feedforward] [--seed S] [--jobs J] [--processes]
                    [--ideal] [--backend local|ray] [--address ADDR]
     fleet world FLEET.yaml|--resolved FILE     the world process alone (the launcher starts it)
     fleet supervise RUN_DIR                    the supervisor of a detached run (started by `fleet up --detach`)
+    fleet relay …                              a UDP impairment relay (started by `fleet run --impair`)
 
 RUN is a run directory, its name, a unique part of its name, or omitted for the newest run. Exit codes: 0 success
 (for `run`: the mission succeeded), 1 a process failed (`run`: the mission failed or was aborted), 2 invalid input,
@@ -92,6 +95,11 @@ def _run_table(run_dir: Path) -> tuple[dict, str]:
     ports = json.loads((run_dir / "ports.json").read_text())
     rows = [[name, p["sysid"], p["connect"], p["gcs_port"], p["hil_port"]] for name, p in ports["vehicles"].items()]
     text = _table(["vehicle", "sysid", "ground station / MAVSDK", "QGC port", "HIL port"], rows)
+    keys = {name: p["signing_key"] for name, p in ports["vehicles"].items() if p.get("signing_key")}
+    if keys:
+        text += "\nMAVLink 2 signing on; keys: " + ", ".join(f"{n} {k}" for n, k in keys.items())
+    if (run_dir / "gs.fleet.json").exists():
+        text += f"\na ground station reads {run_dir / 'gs.fleet.json'} (its keys and credentials)"
     text += f"\nzenoh {ports['zenoh']}  prefix {ports['prefix']}\nrun   {run_dir}"
     return {"event": "up", "run": str(run_dir), **ports}, text
 
@@ -114,7 +122,11 @@ def cmd_up(args) -> int:
     run_dir = Path(args.run_dir) if args.run_dir else launcher.new_run_dir(root, cfg.name)
     run_name = run_dir.name
     cfg = launcher.resolve(cfg, offset, run_name, args.clock)
-    run = launcher.FleetRun.prepare(cfg, run_dir, [], offset)
+    if args.secure:
+        cfg = cfg.model_copy(update={"zenoh": cfg.zenoh.model_copy(update={"secure": True})})
+    run = launcher.FleetRun.prepare(cfg, run_dir, [], offset, signing=args.signing)
+    if run.signing_keys or run.gs_security is not None:
+        run.ground_station_fleet()  # what a ground station of this run reads: gs.fleet.json
     if args.detach:
         return _up_detached(run_dir, args, out)
     supervisor = launcher.Supervisor(run, out.event, args.stop_on_failure)
@@ -247,8 +259,11 @@ def cmd_status(args) -> int:
     if problem:
         out.report({"event": "error", "message": problem}, f"fleet status: {problem}")
         return EXIT_INVALID
+    from interfaces.mavlink_signing import read_key_file
+
     ports = info.ports.get("vehicles", {})
-    probe = Probe([(name, p["sysid"], ("127.0.0.1", p["mav_port"])) for name, p in ports.items()])
+    keys = {p["sysid"]: read_key_file(p["signing_key"])[0] for p in ports.values() if p.get("signing_key")}
+    probe = Probe([(name, p["sysid"], ("127.0.0.1", p["mav_port"])) for name, p in ports.items()], keys)
     try:
         while True:
             probe.poll(1.2)
@@ -387,8 +402,38 @@ def cmd_run(args) -> int:
 
     code, _run_dir = run_mission(Path(args.mission), Path(args.runs_root), args.seed, args.clock, args.json,
                                  args.controller, port_offset=args.port_offset, in_process=args.in_process,
-                                 overrides=tuple(args.overrides))  # fmt: skip
+                                 overrides=tuple(args.overrides), impair=tuple(args.impair),
+                                 signing=args.signing, secure=args.secure)  # fmt: skip
     return code
+
+
+def cmd_faults(args) -> int:
+    from fleet.fault_catalogue import run_catalogue
+
+    only = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+    return run_catalogue(Path(args.mission), Path(args.runs_root), Path(args.out) if args.out else None, only,
+                         args.json, args.seed, args.clock)  # fmt: skip
+
+
+def cmd_relay(args) -> int:
+    from fleet.impairment import Impairment, ImpairmentError, serve
+
+    logging.basicConfig(level="INFO", format="%(asctime)s relay %(levelname)s %(message)s")
+    try:
+        impairment = Impairment.parse(args.impair)
+        firmware, ground_station = (_host_port(a) for a in (args.firmware, args.ground_station))
+    except (ImpairmentError, ValueError) as exc:
+        print(f"fleet relay: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    return serve(args.fw_side, args.gs_side, firmware, ground_station, impairment, args.seed,
+                 Path(args.stats_file) if args.stats_file else None)  # fmt: skip
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ValueError(f"{text!r}: expected HOST:PORT")
+    return host, int(port)
 
 
 def cmd_campaign(args) -> int:
@@ -416,14 +461,19 @@ def cmd_world(args) -> int:
             return EXIT_INVALID
     if args.seed is not None:
         cfg = cfg.model_copy(update={"seed": args.seed})
+    security, seal_key = cfg.zenoh.security, None
+    if security is not None:
+        from interfaces.zenoh_security import Role, lockstep_key, user_password
+
+        seal_key = lockstep_key(user_password(security.users_file, Role.GROUND_STATION.value))
     try:
-        bus = None if args.no_zenoh else WorldBus(cfg.zenoh.endpoint, cfg.zenoh.prefix)
+        bus = None if args.no_zenoh else WorldBus(cfg.zenoh.endpoint, cfg.zenoh.prefix, security)
     except Exception as exc:
         print(f"fleet world: cannot open zenoh on {cfg.zenoh.endpoint}: {exc}", file=sys.stderr)
         return EXIT_INFRA
     realtime = (args.clock or cfg.clock) == "realtime"
     try:
-        link = None if bus is None or realtime else WorldLockstepLink(cfg.zenoh.endpoint)
+        link = None if bus is None or realtime else WorldLockstepLink(cfg.zenoh.endpoint, seal_key=seal_key)
     except OSError as exc:
         bus.close()
         print(f"fleet world: cannot open the lockstep link on {cfg.zenoh.endpoint}: {exc}", file=sys.stderr)
@@ -462,6 +512,10 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--detach", action="store_true", help="return once the fleet is up and leave it running")
     up.add_argument("--stop-on-failure", action="store_true", help="stop everything when one process dies")
     up.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for every vehicle's heartbeat")
+    up.add_argument("--signing", action="store_true", help="MAVLink 2 signing: a fresh key per vehicle "
+                    "(<vehicle>.signing.key in the run directory, mode 0600); unsigned commands refused")  # fmt: skip
+    up.add_argument("--secure", action="store_true", help="zenoh with users, the world's access-control list and "
+                    "TLS; the ground station reads the run's gs.fleet.json")  # fmt: skip
     up.add_argument("--json", action="store_true")
     up.set_defaults(func=cmd_up)
 
@@ -510,7 +564,34 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="world, firmwares and ground station in this one process (lockstep; the same run, faster)",
     )
+    r.add_argument("--impair", action="append", default=[], metavar="VEHICLE:SPEC",
+                   help="put a UDP impairment relay on VEHICLE's MAVLink link, e.g. q1:loss=0.2,latency=0.05 "
+                        "(loss, latency [s], duplicate, reorder; hold: impair from SIGUSR1 on)")  # fmt: skip
+    r.add_argument("--signing", action="store_true", help="MAVLink 2 signing: a fresh key per vehicle (mode 0600 "
+                   "in the run directory); the firmwares refuse unsigned commands; the station signs")  # fmt: skip
+    r.add_argument("--secure", action="store_true", help="zenoh with users, the world's access-control list and "
+                   "TLS, credentials made for the run (run directory's zenoh/)")  # fmt: skip
     r.set_defaults(func=cmd_run)
+
+    fc = sub.add_parser("faults", help="fly a mission once per fault of the catalogue, injected mid-carry, and "
+                        "tabulate what the system did (docs/faults.md)")  # fmt: skip
+    fc.add_argument("mission", help="a mission with a carry step, e.g. missions/two_drone_plank.yaml")
+    fc.add_argument("--only", help="comma-separated fault names (default: all; the names are in docs/faults.md)")
+    fc.add_argument("--out", help="where the table and the runs go (default RUNS_ROOT/faults-<time>-<mission>)")
+    fc.add_argument("--seed", type=int, help="the world's seed for every run (default: the mission's)")
+    fc.add_argument("--clock", choices=("lockstep", "realtime"), help="default: the mission's, else lockstep")
+    fc.add_argument("--json", action="store_true", help="one JSON line per fault as it ends")
+    fc.set_defaults(func=cmd_faults)
+
+    rl = sub.add_parser("relay", help="(internal) a UDP impairment relay on one vehicle's MAVLink link")
+    rl.add_argument("--fw-side", type=int, required=True, help="port the firmware streams to")
+    rl.add_argument("--gs-side", type=int, required=True, help="port the ground station addresses")
+    rl.add_argument("--firmware", required=True, help="HOST:PORT of the firmware's MAVLink socket")
+    rl.add_argument("--ground-station", required=True, help="HOST:PORT of the ground station's socket")
+    rl.add_argument("--impair", default="", help="loss=P,latency=S,duplicate=P,reorder=P[,hold]")
+    rl.add_argument("--seed", type=int, default=0)
+    rl.add_argument("--stats-file")
+    rl.set_defaults(func=cmd_relay)
 
     cp = sub.add_parser("campaign", help="randomised trials of a grasp mission per payload controller (Fig. 6.12)")
     cp.add_argument("mission", help="a mission with one payload, e.g. missions/single_grasp.yaml")

@@ -188,6 +188,9 @@ class World(lab.World):
 
 class Zenoh(lab.Zenoh):
     model_config = STRICT
+    # Authentication, the world's access-control list and TLS, with credentials made for each run
+    # (fleet.zenoh_credentials; the same as `--secure`). A real lab names its files in ``security`` instead.
+    secure: bool = False
 
 
 class FleetConfig(lab.Lab):
@@ -297,6 +300,9 @@ def _firmware_problems(i: int, v: Vehicle) -> list[tuple[tuple, str]]:
         problems.append((("vehicles", i, "mavlink", "profile"),
                          f"a simulated vehicle speaks the px4 profile (vehicle_fw); {v.mavlink.profile!r} is for "
                          "real vehicles"))  # fmt: skip
+    if v.mavlink.signing_key is not None:
+        problems.append((("vehicles", i, "mavlink", "signing_key"), "a simulated vehicle's signing key is made for "
+                         "each run: use `fleet run --signing` or `fleet up --signing`"))  # fmt: skip
     for key, value in v.params.items():
         spec = SPEC_BY_NAME.get(key)
         if spec is None:

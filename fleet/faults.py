@@ -7,6 +7,8 @@
     motor          a motor's efficiency (thrust and torque scale; 0 = failed)
     kill           cut a vehicle's motors for good
     mocap_dropout  bodies (all by default) vanish from mocap for a duration
+    mocap_degrade  for a duration, bodies (all by default) miss a ``fraction`` of the frames, drawn per body and
+                   frame, and every frame is published ``latency`` s later (a loaded or occluded tracking system)
     late_replies   a ``fraction`` of a vehicle's firmware replies miss their step, drawn per step (for a
                    ``duration``, default for ever): the world integrates those steps with the vehicle's previous
                    motor command, as real time does with a reply past its deadline; in lockstep, reproducibly
@@ -142,6 +144,8 @@ class FaultEngine:
             ph.kill(ph.cfg.vehicle_index(f.target))
         elif f.kind == "mocap_dropout":
             self.mocap.block(f.bodies, t + f.duration)
+        elif f.kind == "mocap_degrade":
+            self.mocap.degrade(f.bodies, f.fraction or 0.0, f.latency or 0.0, t + f.duration)
         elif f.kind == "late_replies":
             self.late[ph.cfg.vehicle_index(f.target)] = (f.fraction, t + f.duration if f.duration else math.inf)
         return Event(t, "fault", f.target if f.kind in VEHICLE_FAULTS else None, detail)

@@ -203,5 +203,15 @@ class HilLinks:
         self.connected[i] = True
 
     def close(self) -> None:
-        for sock in self.socks:
+        """Say goodbye to every firmware (a HEARTBEAT with MAV_STATE_POWEROFF: the world stops on purpose, so a
+        firmware does not take the silence for a crash), then close the sockets."""
+        mav = mavlink.MAVLink(None, srcSystem=0, srcComponent=COMPONENT_WORLD)
+        bye = mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                   mavlink.MAV_STATE_POWEROFF).pack(mav)  # fmt: skip
+        for i, sock in enumerate(self.socks):
+            if self.firmware[i] is not None:
+                try:
+                    sock.sendto(bye, self.firmware[i])
+                except OSError:
+                    pass
             sock.close()

@@ -25,7 +25,10 @@ import yaml
 
 from fleet.config import FleetConfig
 from fleet.fleet_file import write_resolved
-from interfaces.ports import ZENOH_BASE_PORT
+from fleet.impairment import Impairment
+from interfaces.lab import ZenohSecurity
+from interfaces.mavlink_signing import new_key_file, read_key_file
+from interfaces.ports import ZENOH_BASE_PORT, relay_ports
 
 OFFSET_STEP = 100  # automatic offsets try 0, 100, 200, … so several fleets can share a machine
 MAX_OFFSET = 5000
@@ -84,14 +87,17 @@ def _bin(name: str) -> str:
     return str(Path(sys.executable).with_name(name))
 
 
-def ports_needed(cfg: FleetConfig, offset: int) -> dict[str, int]:
-    """Every port the run will bind, by what binds it, with the offset applied."""
+def ports_needed(cfg: FleetConfig, offset: int, relayed: frozenset[str] = frozenset()) -> dict[str, int]:
+    """Every port the run will bind, by what binds it, with the offset applied; ``relayed``: the vehicles whose
+    link goes through an impairment relay (its two ports)."""
     out = {"zenoh": ZENOH_BASE_PORT + offset}
     for i, v in enumerate(cfg.vehicles):
         p = cfg.ports(i)
         out[f"{v.name}.hil"] = p["hil_port"] + offset
         out[f"{v.name}.mav"] = p["mav_port"] + offset
         out[f"{v.name}.api"] = p["api_port"] + offset
+        if v.name in relayed:
+            out[f"{v.name}.relay_fw"], out[f"{v.name}.relay_gs"] = (q + offset for q in relay_ports(i + 1))
     return out
 
 
@@ -117,16 +123,18 @@ def port_clashes(ports: dict[str, int]) -> list[str]:
     return problems
 
 
-def choose_offset(cfg: FleetConfig, offset: int | None, taken: set[int] = frozenset()) -> int:
+def choose_offset(
+    cfg: FleetConfig, offset: int | None, taken: set[int] = frozenset(), relayed: frozenset[str] = frozenset()
+) -> int:
     """The given offset if all its ports are free (else PortClashError naming them), or the first free block that
-    no live run has claimed (``taken``)."""
+    no live run has claimed (``taken``); ``relayed`` as for :func:`ports_needed`."""
     if offset is not None:
-        clashes = port_clashes(ports_needed(cfg, offset))
+        clashes = port_clashes(ports_needed(cfg, offset, relayed))
         if clashes:
             raise PortClashError("; ".join(clashes))
         return offset
     for candidate in range(0, MAX_OFFSET + 1, OFFSET_STEP):
-        if candidate not in taken and not port_clashes(ports_needed(cfg, candidate)):
+        if candidate not in taken and not port_clashes(ports_needed(cfg, candidate, relayed)):
             return candidate
     raise PortClashError(f"no free block of ports for this fleet within offsets 0…{MAX_OFFSET}")
 
@@ -152,6 +160,18 @@ def resolve(cfg: FleetConfig, offset: int, run_name: str, clock: str | None = No
     if clock:
         update["clock"] = clock
     return cfg.model_copy(update=update)
+
+
+def _secured(cfg: FleetConfig, run_dir: Path):
+    """The run's configuration secured (fresh credentials in ``run_dir/zenoh``, a tls/ endpoint, the world's
+    security block) and the ground station's security block."""
+    from fleet import zenoh_credentials
+    from interfaces.zenoh_security import Role
+
+    creds = zenoh_credentials.make(run_dir)
+    _proto, hostport = cfg.zenoh.endpoint.split("/", 1)
+    zenoh = cfg.zenoh.model_copy(update={"endpoint": f"tls/{hostport}", "security": creds[Role.WORLD]})
+    return cfg.model_copy(update={"zenoh": zenoh}), creds[Role.GROUND_STATION]
 
 
 def new_run_dir(root: Path, name: str) -> Path:
@@ -218,13 +238,28 @@ class FleetRun:
     run_dir: Path
     world_args: list[str] = field(default_factory=list)
     children: list[Child] = field(default_factory=list)
+    relays: dict[str, Impairment] = field(default_factory=dict)  # vehicle → its link's impairment (fleet.impairment)
+    offset: int = 0
+    signing_keys: dict[str, Path] = field(default_factory=dict)  # vehicle → its MAVLink 2 signing key file
+    gs_security: ZenohSecurity | None = None  # the ground station's zenoh credentials in a secure run
 
     @classmethod
-    def prepare(cls, cfg: FleetConfig, run_dir: Path, world_args: list[str] | None = None, offset: int = 0) -> FleetRun:
+    def prepare(
+        cls, cfg: FleetConfig, run_dir: Path, world_args: list[str] | None = None, offset: int = 0,
+        relays: dict[str, Impairment] | None = None, signing: bool = False,
+    ) -> FleetRun:  # fmt: skip
+        """The run's children, their parameter files and ``fleet.json``; ``relays``: the vehicles whose MAVLink link
+        goes through an impairment relay (the firmware then streams to the relay, and the ground station must read
+        :meth:`ground_station_fleet` to address it); ``signing``: a fresh MAVLink 2 signing key per vehicle
+        (``<vehicle>.signing.key``, mode 0600), given to its firmware and to the ground station's fleet."""
         run_dir.mkdir(parents=True, exist_ok=True)
+        gs_security = None
+        if cfg.zenoh.secure and cfg.zenoh.security is None:
+            cfg, gs_security = _secured(cfg, run_dir)
         resolved = run_dir / "fleet.json"
         write_resolved(cfg, resolved)
-        run = cls(cfg, run_dir, list(world_args or []))
+        run = cls(cfg, run_dir, list(world_args or []), relays=dict(relays or {}), offset=offset)
+        run.gs_security = gs_security
         clock = cfg.clock
         run.children.append(
             Child(
@@ -245,6 +280,14 @@ class FleetRun:
         )
         for i, v in enumerate(cfg.vehicles):
             p = cfg.ports(i)
+            relay_fw, relay_gs = (q + offset for q in relay_ports(i + 1))
+            api_port = relay_fw if v.name in run.relays else p["api_port"]
+            signing_args = []
+            if signing:
+                run.signing_keys[v.name] = run_dir / f"{v.name}.signing.key"
+                if not run.signing_keys[v.name].exists():  # a detached run's supervisor prepares it again
+                    new_key_file(run.signing_keys[v.name])
+                signing_args = ["--signing-key", str(run.signing_keys[v.name])]
             params = run_dir / f"{v.name}.params.yaml"
             params.write_text(yaml.safe_dump(firmware_params(cfg, i), sort_keys=False))
             run.children.append(
@@ -267,19 +310,58 @@ class FleetRun:
                         "--mav-port",
                         str(p["mav_port"]),
                         "--api-port",
-                        str(p["api_port"]),
+                        str(api_port),
                         "--gcs-port",
                         str(p["gcs_port"]),
                         "--hil-port",
                         str(p["hil_port"]),
                         "--stats-file",
                         str(run_dir / f"{v.name}.stats.json"),
+                        *signing_args,
                     ],
                     run_dir / f"{v.name}.log",
                 )
             )
-        (run_dir / "ports.json").write_text(json.dumps({"offset": offset, **ports_of(cfg)}, indent=1))
+            if v.name in run.relays:
+                imp = run.relays[v.name]
+                spec = ",".join(f"{k}={x:g}" for k, x in vars(imp).items() if k != "hold" and x) + (
+                    ",hold" if imp.hold else "")  # fmt: skip
+                argv = [_bin("fleet"), "relay", "--fw-side", str(relay_fw), "--gs-side", str(relay_gs),
+                        "--firmware", f"{v.mavlink.host}:{p['mav_port']}",
+                        "--ground-station", f"127.0.0.1:{p['api_port']}", "--impair", spec,
+                        "--seed", str(cfg.seed + i), "--stats-file", str(run_dir / f"relay-{v.name}.json")]  # fmt: skip
+                run.children.append(Child(f"relay-{v.name}", argv, run_dir / f"relay-{v.name}.log"))
+        ports = ports_of(cfg)
+        for name, key in run.signing_keys.items():
+            ports["vehicles"][name]["signing_key"] = str(key)
+        (run_dir / "ports.json").write_text(json.dumps({"offset": offset, **ports}, indent=1))
         return run
+
+    def probe_keys(self) -> dict[int, bytes]:
+        """The signing key of each signing vehicle, by sysid (for a :class:`~fleet.probe.Probe`)."""
+        return {self.cfg.ports(i)["sysid"]: read_key_file(self.signing_keys[v.name])[0]
+                for i, v in enumerate(self.cfg.vehicles) if v.name in self.signing_keys}  # fmt: skip
+
+    def ground_station_fleet(self) -> Path:
+        """The resolved fleet as the ground station must read it: ``fleet.json``, or with relays or signing
+        ``gs.fleet.json``, where each relayed vehicle's MAVLink port is its relay's ground-station side and each
+        vehicle names its signing key."""
+        if not self.relays and not self.signing_keys and self.gs_security is None:
+            return self.run_dir / "fleet.json"
+        vehicles = []
+        for i, v in enumerate(self.cfg.vehicles):
+            update = {}
+            if v.name in self.relays:
+                update["mav_port"] = relay_ports(i + 1)[1] + self.offset
+            if v.name in self.signing_keys:
+                update["signing_key"] = str(self.signing_keys[v.name])
+            vehicles.append(v.model_copy(update={"mavlink": v.mavlink.model_copy(update=update)}))
+        update = {"vehicles": vehicles}
+        if self.gs_security is not None:
+            update["zenoh"] = self.cfg.zenoh.model_copy(update={"security": self.gs_security})
+        path = self.run_dir / "gs.fleet.json"
+        write_resolved(self.cfg.model_copy(update=update), path)
+        return path
 
     @classmethod
     def load(cls, run_dir: Path) -> FleetRun:
@@ -289,7 +371,8 @@ class FleetRun:
         cfg = load_resolved(run_dir / "fleet.json")
         args = json.loads((run_dir / "world_args.json").read_text()) if (run_dir / "world_args.json").exists() else []
         offset = json.loads((run_dir / "ports.json").read_text()).get("offset", 0)
-        return cls.prepare(cfg, run_dir, args, offset)
+        signing = any((run_dir / f"{v.name}.signing.key").exists() for v in cfg.vehicles)
+        return cls.prepare(cfg, run_dir, args, offset, signing=signing)
 
     def start(self) -> None:
         """Compile the firmware kernels if needed, then start every child. Raises KernelCompileError (nothing
@@ -309,8 +392,9 @@ class FleetRun:
             log.close()
         self.write_pids()
 
-    def write_pids(self) -> None:
-        pids = {c.name: c.pid for c in self.children}
+    def write_pids(self, **others: int) -> None:
+        """``pids.json``: the launcher's pid and every child's (and ``others``: processes started beside them)."""
+        pids = {**{c.name: c.pid for c in self.children}, **others}
         (self.run_dir / "pids.json").write_text(json.dumps({"launcher": os.getpid(), "children": pids}, indent=1))
 
     def stop(self, grace: float = 5.0) -> dict[str, int | None]:
@@ -408,7 +492,8 @@ class Supervisor:
             [
                 (v.name, run.cfg.ports(i)["sysid"], (v.mavlink.host, run.cfg.ports(i)["mav_port"]))
                 for i, v in enumerate(run.cfg.vehicles)
-            ]
+            ],
+            run.probe_keys(),
         )
         try:
             missing = probe.wait_for_heartbeats(timeout, abort=lambda: self._first_dead() is not None or self._stop)

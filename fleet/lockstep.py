@@ -20,8 +20,13 @@ log = logging.getLogger("fleet.world")
 
 
 class WorldLockstepLink:
-    def __init__(self, endpoint: str, on_fault: Callable[[str, dict, int], tuple[bool, str, int]] | None = None):
+    def __init__(self, endpoint: str, on_fault: Callable[[str, dict, int], tuple[bool, str, int]] | None = None,
+                 seal_key: bytes | None = None):  # fmt: skip
+        """``seal_key``: with security on, only datagrams sealed with it by their sender are taken (the ground
+        station's key, interfaces.zenoh_security.lockstep_key); the rest are counted in ``unsealed``."""
         self.address = lockstep.address(endpoint)
+        self.seal_key = seal_key
+        self.unsealed = 0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -54,6 +59,11 @@ class WorldLockstepLink:
                 return
             except OSError:
                 return
+            if self.seal_key is not None:
+                data = lockstep.unseal(data, self.seal_key, addr)
+                if data is None:
+                    self.unsealed += 1
+                    continue
             if data == lockstep.JOIN:
                 if addr != self.peer:
                     log.info("lockstep: JOIN from %s:%d%s", *addr, f" (was {self.peer[0]}:{self.peer[1]})" if self.peer

@@ -50,10 +50,13 @@ def validate(mission_path: Path, overrides: tuple[str, ...] = ()):
 def run_mission(
     mission_path: Path, runs_root: Path, seed: int | None = None, clock: str | None = None, as_json: bool = False,
     controller: str | None = None, quiet: bool = False, port_offset: int | None = None, in_process: bool = False,
-    overrides: tuple[str, ...] = (),
+    overrides: tuple[str, ...] = (), impair: tuple[str, ...] = (), signing: bool = False, secure: bool = False,
 ) -> tuple[int, Path | None]:  # fmt: skip
     """Fly a mission in a fresh simulated fleet, as processes or in this process (``in_process``, lockstep only);
-    (exit code, run directory). ``overrides``: ``KEY=VALUE`` settings of the mission file (``--set``)."""
+    (exit code, run directory). ``overrides``: ``KEY=VALUE`` settings of the mission file (``--set``); ``impair``:
+    ``VEHICLE:SPEC`` impairment relays on MAVLink links (fleet.impairment); ``signing``: MAVLink 2 signing with a
+    fresh key per vehicle; ``secure``: the lab's zenoh authenticated, access-controlled and over TLS
+    (interfaces.zenoh_security)."""
 
     def emit(obj: dict) -> None:
         if quiet:
@@ -69,6 +72,17 @@ def run_mission(
     except ConfigError as exc:
         print(f"fleet run: invalid input, nothing started:\n{exc}", file=sys.stderr)
         return EXIT_INVALID, None
+    try:
+        relays = _relays(impair, [v.name for v in cfg.vehicles])
+    except ValueError as exc:
+        print(f"fleet run: invalid input, nothing started:\n--impair {exc}", file=sys.stderr)
+        return EXIT_INVALID, None
+    if secure:
+        cfg = cfg.model_copy(update={"zenoh": cfg.zenoh.model_copy(update={"secure": True})})
+    if (relays or signing or cfg.zenoh.secure) and in_process:
+        print("fleet run: --impair, --signing and --secure need real processes (real sockets), not --in-process; "
+              "nothing started", file=sys.stderr)  # fmt: skip
+        return EXIT_INVALID, None
     seed = seed if seed is not None else mission.head.seed
     if seed is not None:
         cfg = cfg.model_copy(update={"seed": seed})
@@ -80,7 +94,7 @@ def run_mission(
             return EXIT_INVALID, None
         return _run_in_process(mission_path, cfg, runs_root, as_json, controller, quiet, emit, overrides)
     try:
-        offset = launcher.choose_offset(cfg, port_offset, runs.offsets_in_use(runs_root))
+        offset = launcher.choose_offset(cfg, port_offset, runs.offsets_in_use(runs_root), frozenset(relays))
     except launcher.PortClashError as exc:
         emit({"event": "port_clash", "text": f"fleet run: nothing started: {exc}"})
         return EXIT_INFRA, None
@@ -88,14 +102,23 @@ def run_mission(
     cfg = launcher.resolve(cfg, offset, run_dir.name, clock)
     truth = run_dir / "truth.bin"
     run = launcher.FleetRun.prepare(
-        cfg, run_dir, ["--wait-for-gs", "120", "--stop-with-gs", "--truth-log", str(truth)], offset
+        cfg, run_dir, ["--wait-for-gs", "120", "--stop-with-gs", "--truth-log", str(truth)], offset, relays, signing
     )
     supervisor = launcher.Supervisor(run, emit)
     emit({"event": "starting", "text": f"fleet run {mission.name}: {len(cfg.vehicles)} vehicle(s), {clock}, "
           f"seed {cfg.seed}, run {run_dir}"})  # fmt: skip
+    if run.gs_security is not None:
+        emit({"event": "secure", "text": f"fleet run: zenoh secured (users, access control, TLS at "
+              f"{run.cfg.zenoh.endpoint}; credentials in {run_dir / 'zenoh'})"})  # fmt: skip
+    if signing:
+        emit({"event": "signing", "text": "fleet run: MAVLink 2 signing on, a key per vehicle "
+              f"({', '.join(str(p.name) for p in run.signing_keys.values())})"})  # fmt: skip
+    for name, imp in relays.items():
+        emit({"event": "impaired", "vehicle": name, "text": f"fleet run: {name}'s MAVLink link through a relay: "
+              f"{imp.describe()}{' from SIGUSR1 on' if imp.hold else ''}"})  # fmt: skip
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    cmd = [launcher._bin("groundstation"), "run", str(mission_path), "--fleet", str(run_dir / "fleet.json"),
+    cmd = [launcher._bin("groundstation"), "run", str(mission_path), "--fleet", str(run.ground_station_fleet()),
            "--run-dir", str(run_dir), "--truth-log", str(truth)]  # fmt: skip
     if controller is not None:
         cmd += ["--controller", controller]
@@ -107,9 +130,11 @@ def run_mission(
     try:
         # The ground station starts with the fleet rather than after it: its ~2 s of imports overlap the world's
         # and the firmwares' start-up, and it waits for their heartbeats and the world's first tick itself.
-        if not supervisor.start_and_wait(
-            60.0, world_up=False, on_started=lambda: flight.append(_GroundStation(cmd, run_dir, quiet))
-        ):
+        def start_ground_station() -> None:
+            flight.append(_GroundStation(cmd, run_dir, quiet))
+            run.write_pids(groundstation=flight[0].proc.pid)
+
+        if not supervisor.start_and_wait(60.0, world_up=False, on_started=start_ground_station):
             return EXIT_INFRA, run_dir
         return _fly(flight[0], run, stop, emit, mission, run_dir), run_dir
     finally:
@@ -118,6 +143,21 @@ def run_mission(
         supervisor.stop()
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def _relays(specs: tuple[str, ...], vehicles: list[str]) -> dict:
+    """``VEHICLE:SPEC`` strings as {vehicle: Impairment}; ValueError naming the bad one and what was expected."""
+    from fleet.impairment import Impairment
+
+    out = {}
+    for text in specs:
+        name, sep, spec = text.partition(":")
+        if not sep or name not in vehicles:
+            raise ValueError(f"{text!r}: expected VEHICLE:SPEC with VEHICLE one of {', '.join(vehicles)}")
+        if name in out:
+            raise ValueError(f"{text!r}: {name} is impaired twice")
+        out[name] = Impairment.parse(spec)
+    return out
 
 
 def _run_in_process(mission_path: Path, cfg, runs_root: Path, as_json: bool, controller: str | None, quiet: bool,

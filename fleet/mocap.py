@@ -4,8 +4,9 @@ At each sample time t_m = k / rate the true pose of every tracked body is measur
     position    p + n_p,               n_p ~ N(0, σ_p² I)  per axis [m]
     attitude    q ⊗ exp(n_θ),          n_θ ~ N(0, σ_θ² I)  a rotation vector in the body frame [rad]
 and each body is missing from the frame with probability ``dropout`` (and for the bodies of a dropout fault while
-it lasts). The frame is stamped with t_m and becomes available for publication at t_m + latency (+ a lab's
-``extra_latency`` and a per-frame jitter of σ ``jitter``, never before the frame before it). All noise comes
+it lasts; a degrade fault adds its own probability and latency while it lasts, drawn only then). The frame is
+stamped with t_m and becomes available for publication at t_m + latency (+ a lab's ``extra_latency`` and a
+per-frame jitter of σ ``jitter``, never before the frame before it). All noise comes
 from the world's seeded generator. Positions and attitudes are in the world ENU frame (a real OptiTrack bridge
 would convert from its Y-up frame before publishing).
 """
@@ -42,11 +43,18 @@ class MocapEmulator:
         self.pending: deque[tuple[float, MocapFrame]] = deque()  # for publication on zenoh
         self.forwarding: deque[tuple[float, MocapFrame]] = deque()  # for the firmwares' ODOMETRY
         self.blackout: dict[str, float] = {}  # body → end of a dropout fault [s]
+        self.degraded: tuple[np.ndarray, float, int, float] | None = None  # (bodies hit, fraction, +µs, until [s])
 
     def block(self, bodies: list[str] | None, until: float) -> None:
         """A mocap dropout window: the bodies (all if None) are not seen until ``until`` [s]."""
         for name in bodies or self.names:
             self.blackout[name] = max(self.blackout.get(name, 0.0), until)
+
+    def degrade(self, bodies: list[str] | None, fraction: float, latency: float, until: float) -> None:
+        """A degrade window: the bodies (all if None) miss ``fraction`` of the frames and every frame is published
+        ``latency`` [s] later, until ``until`` [s]."""
+        hit = np.array([bodies is None or name in bodies for name in self.names])
+        self.degraded = (hit, fraction, round(latency * 1e6), until)
 
     def is_due(self, t: float) -> bool:
         return round(t * 1e6) >= self.next_sample_us
@@ -64,13 +72,21 @@ class MocapEmulator:
         seen = self.rng.random(n) >= self.cfg.dropout
         if self.blackout:
             seen &= np.array([t >= self.blackout.get(name, -1.0) for name in self.names])
+        extra_us = 0
+        if self.degraded is not None:
+            hit, fraction, extra_us, until = self.degraded
+            if t < until:
+                seen &= ~hit | (self.rng.random(n) >= fraction)
+            else:
+                self.degraded, extra_us = None, 0
         idx = np.flatnonzero(seen)
         out_names = [self.names[k] for k in idx]
         out_p = positions[idx] + noise_p[idx]
         out_q = _rotate(quaternions[idx], noise_att[idx])
         frame = MocapFrame(self.seq, t_us, out_names, np.array(out_p).reshape(-1, 3), np.array(out_q).reshape(-1, 4))
         self.seq += 1
-        publish_us = t_us + self.latency_us
+        # Never before the frame before it (as a degrade window's latency ends); a no-op otherwise.
+        publish_us = max(self._last_publication_us, t_us + self.latency_us + extra_us)
         if self.jitter_us > 0:  # drawn only then, so a lab without jitter keeps its noise stream
             publish_us = max(self._last_publication_us, t_us, publish_us + round(self.rng.normal(0.0, self.jitter_us)))
         self._last_publication_us = publish_us

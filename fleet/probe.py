@@ -4,7 +4,8 @@ It binds an ephemeral UDP port and announces itself to each firmware with a HEAR
 ONBOARD_CONTROLLER, so the firmware adds it as a telemetry peer (without it counting as a GCS whose loss would
 trigger a failsafe) and never takes a port a ground station, MAVSDK or QGroundControl needs. It decodes what the
 status table shows: mode and armed state (HEARTBEAT), battery (SYS_STATUS), position (LOCAL_POSITION_NED) and the
-message rate.
+message rate. A vehicle that signs (a run with ``--signing``) is announced to with its key, or it would refuse the
+probe; what it sends is read as it is (the probe only looks).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames
+from interfaces import mavlink_signing as ms
 
 PX4_MODES = {(4, 1): "ready", (6, 0): "offboard", (4, 3): "hold", (4, 6): "land"}
 
@@ -59,7 +61,8 @@ class VehicleView:
 
 
 class Probe:
-    def __init__(self, vehicles: list[tuple[str, int, tuple[str, int]]]):
+    def __init__(self, vehicles: list[tuple[str, int, tuple[str, int]]], keys: dict[int, bytes] | None = None):
+        """``vehicles``: (name, sysid, address); ``keys``: the signing key of each signing vehicle, by sysid."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
@@ -67,14 +70,16 @@ class Probe:
         self.parser = mavlink.MAVLink(None, srcSystem=247, srcComponent=191)
         self.parser.robust_parsing = True
         self.views = {sysid: VehicleView(name, sysid, addr) for name, sysid, addr in vehicles}
+        self.signers = {sysid: ms.Signer(key, link_id=7) for sysid, key in (keys or {}).items()}
         self._last_announce = -math.inf
 
     def announce(self) -> None:
         hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         buf = hb.pack(self.mav)
-        for view in self.views.values():
+        for sysid, view in self.views.items():
+            signer = self.signers.get(sysid)
             try:
-                self.sock.sendto(buf, view.address)
+                self.sock.sendto(signer(buf) if signer else buf, view.address)
             except OSError:
                 pass
         self._last_announce = time.monotonic()

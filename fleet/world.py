@@ -16,12 +16,14 @@ so a command computed from the measurements at t_k acts from t_{k+1} (5 ms of co
 link), and the same seed gives the same run, bit for bit. Within a step the world integrates the physics with the
 motor commands answering the previous HIL_SENSOR while the firmwares compute the answers to the current one: one
 step (1.25 ms) of actuation latency, about what an autopilot's ESC path adds, in exchange for world and firmwares
-working in parallel. A firmware that does not answer within 2 s of wall time is
-declared dead: its motors stop, an event says so and the world goes on. A ground station that stops acknowledging
+working in parallel. A firmware that does not answer within 6 s of wall time (a stall shorter than that only
+pauses the run, and an event ``vehicle_stalled`` says how long) is declared dead: its motors stop, an event says so
+and the world goes on. A ground station that stops acknowledging
 for ACK_TIMEOUT, or whose token disappears, is dropped from lockstep (event ``gs_lost``).
 
 Realtime: the world paces itself on the wall clock, never waits past a step's deadline (a late vehicle keeps its
-last motor command), and reports its real-time factor and late steps; the ground station runs its own timer.
+last motor command; one silent for 2 s is declared dead), and reports its real-time factor and late steps; the
+ground station runs its own timer.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynamics import so3
 from fleet import imperfections
 from fleet.bus import WorldBus
 from fleet.config import FleetConfig
@@ -53,13 +56,22 @@ from interfaces.timing import STEPS_PER_TICK, TICK_US
 
 log = logging.getLogger("fleet.world")
 
-DEAD_AFTER = 2.0  # s of wall time without a reply before a vehicle is declared dead
+DEAD_AFTER = 2.0  # s of wall time without a reply before a vehicle is declared dead (real time)
+# In lockstep simulated time waits for every firmware, so a firmware stalled for a while (descheduled, SIGSTOPped)
+# only pauses the run; it is declared dead after this long, short of the ground station's 8 s without a tick. A
+# firmware SIGCONTed after a 3 s SIGSTOP was seen to take over a second more to answer on a loaded machine.
+DEAD_AFTER_LOCKSTEP = 6.0  # s of wall time
+STALL_REPORT = 0.5  # s of wall time a lockstep reply may take before the world reports the stall (``vehicle_stalled``)
 ACK_TIMEOUT = 10.0  # s of wall time a registered ground station may take to acknowledge a tick
 STATS_PERIOD = 1.0  # s of wall time between stats-file writes
 RESYNC_AFTER = 0.02  # s behind the real-time schedule before the world gives up catching up (16 steps)
 BYE_GRACE = 0.2  # s of wall time a leaving ground station's goodbye may trail its token
 FAILSAFE_WINDOW = 30.0  # s simulated the world steps on for the vehicles' failsafes after a ground station died
 GROUND_Z = 0.3  # m: a vehicle centre this low is down (on the ground, or resting on the payload it held)
+# A vehicle whose centre comes this low while falling this fast hits the ground: event ``crash``. A landing
+# descends at ≤ 0.7 m/s; a vehicle falling from 1 m with its motors cut arrives at ~4.4 m/s.
+CRASH_Z = 0.3  # m
+CRASH_SPEED = 2.0  # m/s, downward
 
 
 # Where a step's wall time goes (µs percentiles in the stats file): waiting for the ground station's ack (once per
@@ -155,6 +167,7 @@ class World:
         self.final_tick: int | None = None
         self._failsafe_since: float | None = None  # s: a ground station died then; the failsafes are being watched
         self._disarmed_since: float | None = None
+        self.crashed = np.zeros(len(cfg.vehicles), dtype=bool)  # hit the ground falling (event ``crash``)
         self.stats_file = stats_file
         self.tick = 0
         self.events: list[Event] = []
@@ -220,6 +233,7 @@ class World:
             self.close()
 
     def close(self) -> None:
+        self._emit(Event(self.physics.time, "world_end", None, self.end_state()))
         self._write_stats()
         if self.truth_file:
             self.truth_file.close()
@@ -268,6 +282,7 @@ class World:
                 waiting = self._begin_step(sync=False)
                 self._integrate(self.hil.commands, self.hil.magnet)
                 self._collect_replies(waiting)
+        self._watch_crashes()
         self.tick += 1
         self.timing.add(TICK, time.perf_counter() - tick_start)
         if self._failsafe_since is not None:
@@ -333,16 +348,48 @@ class World:
         done = self._disarmed_since is not None and t - self._disarmed_since >= 1.0
         if not done and t - self._failsafe_since < FAILSAFE_WINDOW:
             return
-        x = self.physics.data.xpos[self.physics.body]
-        ends = {
-            name: {"armed": bool(self.hil.armed[i]), "alive": bool(self.physics.alive[i]),
-                   "z_m": round(float(x[i, 2]), 3), "on_ground": bool(x[i, 2] < GROUND_Z)}
-            for i, name in enumerate(self.hil.names)
-        }  # fmt: skip
-        self._emit(Event(t, "failsafe_end", None, {"after_s": round(t - self._failsafe_since, 3), "vehicles": ends}))
+        end = self.end_state()
+        ends = end["vehicles"]
+        self._emit(Event(t, "failsafe_end", None, {"after_s": round(t - self._failsafe_since, 3), **end}))
         log.info("failsafes done after %.1f s: %s", t - self._failsafe_since, ends)
         self._failsafe_since = None
         self.final_tick = k
+
+    def _watch_crashes(self) -> None:
+        """Once per tick: a vehicle low and falling fast has crashed (event ``crash``, once until it is up again).
+        The world steps on: the others fly as before, the crashed one rests where physics leaves it."""
+        ph = self.physics
+        z = ph.data.xpos[ph.body, 2]
+        low = z < CRASH_Z
+        if not low.any() and not self.crashed.any():
+            return
+        vz = ph.body_velocities(ph.body)[0][:, 2]
+        for i in np.flatnonzero(low & (vz < -CRASH_SPEED) & ~self.crashed):
+            self.crashed[i] = True
+            name = self.hil.names[i]
+            self._emit(Event(ph.time, "crash", name, {"speed_m_s": round(float(-vz[i]), 2), "alive": bool(ph.alive[i]),
+                                                      "armed": bool(self.hil.armed[i])}))  # fmt: skip
+            log.error("vehicle %s crashed into the ground at %.1f m/s; the others fly on", name, -vz[i])
+        self.crashed &= z < 2 * CRASH_Z
+
+    def end_state(self) -> dict:
+        """Where each vehicle and payload is now: the ``world_end`` event's detail, and ``failsafe_end``'s."""
+        ph = self.physics
+        x = ph.data.xpos
+        vehicles = {}
+        for i, name in enumerate(self.hil.names):
+            up = so3.from_quat(ph.data.xquat[ph.body[i]])[2, 2]
+            vehicles[name] = {"armed": bool(self.hil.armed[i]), "alive": bool(ph.alive[i]),
+                              "z_m": round(float(x[ph.body[i], 2]), 3), "on_ground": bool(x[ph.body[i], 2] < GROUND_Z),
+                              "tilt_deg": round(math.degrees(math.acos(max(-1.0, min(1.0, up)))), 1),
+                              "crashed": bool(self.crashed[i])}  # fmt: skip
+        holders: dict[str, list[str]] = {}
+        for i, a in enumerate(ph.attached):
+            if a is not None:
+                holders.setdefault(self._payload_names[a.payload], []).append(self.hil.names[i])
+        payloads = {name: {"z_m": round(float(x[self.physics.model.body(name).id, 2]), 3),
+                           "held_by": holders.get(name, [])} for name in self._payload_names}  # fmt: skip
+        return {"vehicles": vehicles, "payloads": payloads}
 
     def _take_fault_requests(self) -> None:
         if self.fault_requests is None:
@@ -461,7 +508,8 @@ class World:
         pending = {int(i) for i in np.flatnonzero(waiting)}
         if not pending:
             return
-        deadline = self._step_deadline if self.realtime else time.monotonic() + DEAD_AFTER
+        waited_from = time.monotonic()
+        deadline = self._step_deadline if self.realtime else waited_from + DEAD_AFTER_LOCKSTEP
         while pending:
             timeout = deadline - time.monotonic()
             ready = hil.ready(timeout)
@@ -471,6 +519,9 @@ class World:
             for i in list(pending):
                 if hil.last_reply_us[i] >= t_us:
                     pending.discard(i)
+                    if not self.realtime and now - waited_from > STALL_REPORT:
+                        self._emit(Event(self.physics.time, "vehicle_stalled", hil.names[i],
+                                         {"waited_s": round(now - waited_from, 2)}))  # fmt: skip
             if not ready and timeout <= 0:
                 break
         if not pending:
@@ -484,7 +535,7 @@ class World:
                     self._declare_dead(i, f"no HIL reply for {DEAD_AFTER:.0f} s")
             return
         for i in pending:
-            self._declare_dead(i, f"no HIL reply for {DEAD_AFTER:.0f} s")
+            self._declare_dead(i, f"no HIL reply for {DEAD_AFTER_LOCKSTEP:.0f} s")
 
     def _declare_dead(self, i: int, why: str) -> None:
         if self.hil.dead[i]:
@@ -534,6 +585,7 @@ class World:
             "phase_us": phases,
             "late_steps": {name: int(n) for name, n in zip(self.hil.names, self.hil.late_steps, strict=True)},
             "resyncs": self.resyncs,
+            "lockstep_refused": self.link.unsealed if self.link is not None else 0,  # unsealed datagrams (--secure)
             "dead": [name for name, dead in zip(self.hil.names, self.hil.dead, strict=True) if dead],
             "vehicles": self._vehicle_stats(),
             "events": [asdict(e) for e in self.events[-50:]],

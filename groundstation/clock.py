@@ -42,7 +42,7 @@ class ClockLostError(RuntimeError):
 class LockstepClock:
     lockstep = True
 
-    def __init__(self, link: ParticipantLink, timeout: float = 5.0, start_timeout: float = 150.0):
+    def __init__(self, link: ParticipantLink, timeout: float = 8.0, start_timeout: float = 150.0):
         self.link = link
         self.timeout = timeout  # s of wall time between two ticks
         self.start_timeout = start_timeout  # s of wall time for the first one

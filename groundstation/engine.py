@@ -174,6 +174,7 @@ class GroundStation:
         self._links = edges.poller
         self.cbf = CbfFilter(len(names), o.cbf) if o.cbf is not None else None
         self.groups: list[CarryGroup] = []
+        self.interrupted: dict[str, str] = {}  # payload → why its carry group last ended before its step did
         self.hoses: list[HoseGroup] = []
         self.tick: Tick | None = None
         self.stats = TickStats()
@@ -316,7 +317,7 @@ class GroundStation:
             self.event("cbf_infeasible", None, f"CBF-QP infeasible ({result.status}): braking every vehicle to a hover")
             for v in flying:
                 if v.name in commands:
-                    self._leave_groups(v)
+                    self._leave_groups(v, f"CBF-QP infeasible ({result.status}): every vehicle braked to a hover")
                     v.hover(self.t)
                     commands[v.name] = v.compute(self.t)
             return
@@ -351,7 +352,7 @@ class GroundStation:
                 if lost and v.task != Task.IDLE:
                     why = f"{v.name}: mocap lost for {self.options.mocap_timeout:g} s; landing on its own estimate"
                     self.event("mocap_lost", v.name, why)
-                    self._leave_groups(v)
+                    self._leave_groups(v, why)
                     v.land()
                 elif not lost:
                     self.event("mocap_back", v.name, f"{v.name}: mocap back")
@@ -361,13 +362,17 @@ class GroundStation:
         for v in h.vehicles:
             v.hover(self.t)
 
-    def _leave_groups(self, v: Vehicle) -> None:
+    def _leave_groups(self, v: Vehicle, why: str | None = None) -> None:
+        """Take ``v`` out of its hose and carry groups (their other members hover); ``why``: the reason a carry
+        step then fails with (:attr:`interrupted`)."""
         for h in list(self.hoses):
             if v in h.vehicles:
                 self._leave_hose(h)
         for g in list(self.groups):
             if v in g.vehicles:
                 self.groups.remove(g)
+                if why is not None:
+                    self.interrupted[g.payload] = why
                 for other in g.vehicles:
                     if other is not v:
                         other.hover(self.t)

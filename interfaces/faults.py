@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 Vec3 = tuple[float, float, float]
 Fraction = Annotated[float, Field(ge=0, le=1)]
 
-FaultKind = Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "late_replies"]
+FaultKind = Literal["push", "wind", "added_mass", "motor", "kill", "mocap_dropout", "mocap_degrade", "late_replies"]
 FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
 VEHICLE_FAULTS = frozenset({"added_mass", "motor", "kill", "late_replies"})  # target a vehicle, not any body
 NEEDS: dict[str, tuple[str, ...]] = {
@@ -25,6 +25,7 @@ NEEDS: dict[str, tuple[str, ...]] = {
     "motor": ("target", "motor", "efficiency"),
     "kill": ("target",),
     "mocap_dropout": ("duration",),
+    "mocap_degrade": ("duration",),
     "late_replies": ("target", "fraction"),
 }
 
@@ -42,8 +43,9 @@ class FaultFields(BaseModel):
     offset: Vec3 | None = None  # m, body FLU (added_mass)
     motor: Annotated[int, Field(ge=1, le=4)] | None = None  # (motor)
     efficiency: Fraction | None = None  # (motor): 0 = failed
-    bodies: list[str] | None = None  # (mocap_dropout), default all
-    fraction: Fraction | None = None  # (late_replies) of the vehicle's steps, drawn per step
+    bodies: list[str] | None = None  # (mocap_dropout, mocap_degrade), default all
+    fraction: Fraction | None = None  # (late_replies) of the vehicle's steps; (mocap_degrade) of the frames lost
+    latency: Annotated[float, Field(ge=0, le=1)] | None = None  # s (mocap_degrade), added to the mocap's
 
     def request_fields(self) -> dict:
         """The fields a runtime request carries (those given)."""

@@ -84,6 +84,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _f("COM_ARM_TILT", 30.0, 1.0, 90.0, "deg", "maximum tilt at which arming is allowed"),
     _f("LND_SPEED", 0.5, 0.05, 3.0, "m/s", "failsafe / commanded landing descent speed"),
     _f("LND_THR_RAMP", 0.05, 0.001, 1.0, "1/s", "thrust ramp rate (fraction of hover) without mocap"),
+    _f("LND_ALT_MAX", 0.3, 0.05, 100.0, "m", "a landing is detected only this close above home (with mocap)"),
     _f("HLD_KP", 3.0, 0.0, 50.0, "1/s^2", "onboard position hold stiffness (per unit mass)"),
     _f("HLD_KD", 3.0, 0.0, 50.0, "1/s", "onboard position hold damping (per unit mass)"),
     # Emulated battery.
@@ -93,6 +94,14 @@ SPECS: tuple[ParamSpec, ...] = (
     _f("BAT_I_PER_N", 0.9, 0.0, 20.0, "A/N", "battery current per newton of thrust"),
     # Identity (read at start).
     _i("MAV_SYS_ID", 1, 1, 250, "MAVLink system id (takes effect at restart)"),
+    _i(
+        "MAV_SIGN_CFG",
+        1,
+        0,
+        2,
+        "with a signing key: 0 accept unsigned, 1 refuse unsigned except on USB (every UDP "
+        "link), 2 refuse unsigned everywhere (takes effect at restart)",
+    ),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}

@@ -81,6 +81,9 @@ class Mavlink(LabModel):
     gcs_port: int = Field(default=port_rules.GCS_PORT, ge=1, le=65535)  # QGroundControl / MAVProxy
     hil_port: int | None = Field(default=None, ge=1, le=65535)  # simulated: world ↔ firmware (default 4560+i)
     profile: Literal["px4", "ardupilot"] = "px4"  # how the ground station drives the autopilot (architecture.md §5)
+    # MAVLink 2 signing key file (PX4's: 32-byte key, 8-byte timestamp; interfaces.mavlink_signing), relative to
+    # the fleet file; the ground station then signs everything it sends to this vehicle and refuses unsigned replies.
+    signing_key: str | None = None
 
 
 class Vehicle(LabModel):
@@ -219,9 +222,22 @@ class World(LabModel):
     mocap: Mocap = Mocap()
 
 
+class ZenohSecurity(LabModel):
+    """Authentication, access control and TLS for the lab's zenoh (interfaces.zenoh_security); files relative to
+    the fleet file."""
+
+    user: str = Field(min_length=1)  # this session's user: world, groundstation or observer
+    password_file: str  # holds its password (first line)
+    users_file: str | None = None  # the world's: the dictionary of users, ``user:password`` a line
+    tls_root_ca: str | None = None  # with a tls/ endpoint: the CA the world's certificate is checked against
+    tls_certificate: str | None = None  # the world's certificate (PEM) …
+    tls_private_key: str | None = None  # … and its key
+
+
 class Zenoh(LabModel):
     endpoint: str = f"tcp/127.0.0.1:{port_rules.ZENOH_BASE_PORT}"
     prefix: str = Field(default="skyhook/default", pattern=r"^[A-Za-z0-9_.\-/]+$")
+    security: ZenohSecurity | None = None  # none: loopback only, anyone on the machine may connect
 
 
 class Lab(LabModel):
@@ -304,9 +320,47 @@ def from_source(src: config_source.ConfigSource, data=None, prefix: tuple = ()) 
         if not math.isfinite(v.cable.length):
             problems.append(src.problem((*prefix, "vehicles", i, "cable", "length"), "must be finite"))
     problems += [src.problem((*prefix, *path), msg) for path, msg in hose_problems(lab)]
+    vehicles = []
+    for i, v in enumerate(lab.vehicles):
+        if v.mavlink.signing_key is not None:
+            key, problem = _signing_key(v.mavlink.signing_key, src.file)
+            if problem:
+                problems.append(src.problem((*prefix, "vehicles", i, "mavlink", "signing_key"), problem))
+            v = v.model_copy(update={"mavlink": v.mavlink.model_copy(update={"signing_key": key})})
+        vehicles.append(v)
+    zenoh = lab.zenoh
+    if zenoh.security is not None:
+        files = {}
+        for name in ("password_file", "users_file", "tls_root_ca", "tls_certificate", "tls_private_key"):
+            given = getattr(zenoh.security, name)
+            if given is None:
+                continue
+            files[name] = str(_beside(given, src.file))
+            if not Path(files[name]).is_file():
+                problems.append(src.problem((*prefix, "zenoh", "security", name), f"no such file: {files[name]}"))
+        zenoh = zenoh.model_copy(update={"security": zenoh.security.model_copy(update=files)})
     if problems:
         raise ConfigError(problems)
-    return lab
+    return lab.model_copy(update={"vehicles": vehicles, "zenoh": zenoh})
+
+
+def _beside(given: str, fleet_file: str) -> Path:
+    """A path the fleet file names: absolute as given, a relative one from the fleet file's folder."""
+    path = Path(given).expanduser()
+    return path if path.is_absolute() else Path(fleet_file).resolve().parent / path
+
+
+def _signing_key(given: str, fleet_file: str) -> tuple[str, str | None]:
+    """The key file's absolute path and what is wrong with it, if anything."""
+    from interfaces.mavlink_signing import SigningError, read_key_file
+
+    path = _beside(given, fleet_file)
+    try:
+        if read_key_file(path) is None:
+            return str(path), f"{path} holds no key (all zeros): signing would be off"
+    except (OSError, SigningError) as exc:
+        return str(path), f"cannot use {path} as a signing key file: {exc}"
+    return str(path), None
 
 
 def hose_problems(lab: Lab) -> list[tuple[tuple, str]]:

@@ -33,6 +33,8 @@ delivered by another thread at no fixed point of the tick.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import struct
 
@@ -57,6 +59,28 @@ def address(endpoint: str) -> tuple[str, int]:
         return host.strip("[]"), int(port)
     except ValueError as exc:
         raise LockstepError(f"zenoh endpoint {endpoint!r} is not PROTO/HOST:PORT") from exc
+
+
+SEAL_LENGTH = 16  # bytes of HMAC-SHA256 a sealed datagram ends in
+
+
+def _tag(key: bytes, datagram: bytes, sender: tuple[str, int]) -> bytes:
+    bound = f"{sender[0]}:{sender[1]}".encode() + b"\x00" + datagram
+    return hmac.new(key, bound, hashlib.sha256).digest()[:SEAL_LENGTH]
+
+
+def seal(datagram: bytes, key: bytes, sender: tuple[str, int]) -> bytes:
+    """``datagram`` with a tag over it and the address it is sent from (with security on, the ground station seals
+    every datagram it sends the world: a JOIN, ACK or FAULT replayed from another address, or forged, fails)."""
+    return datagram + _tag(key, datagram, sender)
+
+
+def unseal(sealed: bytes, key: bytes, sender: tuple[str, int]) -> bytes | None:
+    """The datagram inside ``sealed`` if its tag is right for ``sender``, else None."""
+    datagram, tag = sealed[:-SEAL_LENGTH], sealed[-SEAL_LENGTH:]
+    if len(sealed) <= SEAL_LENGTH or not hmac.compare_digest(tag, _tag(key, datagram, sender)):
+        return None
+    return datagram
 
 
 def encode_ack(tick: int) -> bytes:

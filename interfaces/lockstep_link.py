@@ -16,11 +16,15 @@ from interfaces import lockstep, wire
 
 
 class ParticipantLink:
-    def __init__(self, endpoint: str):
+    def __init__(self, endpoint: str, seal_key: bytes | None = None):
+        """``seal_key``: with security on, every datagram to the world is sealed with it (interfaces.lockstep.seal);
+        the world's datagrams are taken only from the world's address."""
         self.world = lockstep.address(endpoint)
+        self.seal_key = seal_key
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.sock.bind((self.world[0], 0))
+        self._address = self.sock.getsockname()
         self.malformed = 0
         self._joined = False
         self._next_join = 0.0
@@ -42,11 +46,14 @@ class ParticipantLink:
                 return None
             self.sock.settimeout(left if self._joined else min(left, max(self._next_join - now, 1e-3)))
             try:
-                data = self.sock.recv(65536)
+                data, sender = self.sock.recvfrom(65536)
             except (TimeoutError, BlockingIOError, InterruptedError):
                 continue
             except OSError:
                 return None
+            if sender != self.world:  # only the world speaks on this link
+                self.malformed += 1
+                continue
             if data[:4] == lockstep.ANSWER_MAGIC:
                 self._answer(data)
                 continue
@@ -85,6 +92,8 @@ class ParticipantLink:
         self._send(lockstep.encode_ack(tick))
 
     def _send(self, datagram: bytes) -> None:
+        if self.seal_key is not None:
+            datagram = lockstep.seal(datagram, self.seal_key, self._address)
         try:
             self.sock.sendto(datagram, self.world)
         except OSError:

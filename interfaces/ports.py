@@ -11,6 +11,8 @@ API_BASE = 14540  # + i: the ground station's (or MAVSDK's) port for vehicle i
 HIL_BASE = 4560  # + i: the world's HIL socket for vehicle i
 GCS_PORT = 14550  # QGroundControl / MAVProxy, shared by every vehicle and run
 ZENOH_BASE_PORT = 7447
+RELAY_FW_BASE = 15540  # + i: an impairment relay's firmware side for vehicle i (fleet.impairment)
+RELAY_GS_BASE = 15580  # + i: its ground-station side
 
 GS_SYSID, GS_COMPID = 246, 190  # the ground station's MAVLink identity (never 255 or 0: QGroundControl's and "any")
 
@@ -25,3 +27,8 @@ def api_port(instance: int) -> int:
 
 def hil_port(instance: int) -> int:
     return HIL_BASE + instance
+
+
+def relay_ports(instance: int) -> tuple[int, int]:
+    """The (firmware side, ground-station side) ports of vehicle ``instance``'s impairment relay, before the offset."""
+    return RELAY_FW_BASE + instance, RELAY_GS_BASE + instance

@@ -21,9 +21,13 @@ GS_BYE = "gs/bye"  # put by a lockstep ground station just before it undeclares 
 GS_STATE = "gs/state"  # ground station, one key per vehicle: gs/state/<vehicle>; congestion control DROP
 
 
-def session_config(listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
+def session_config(
+    listen: list[str] | None = None, connect: list[str] | None = None, security=None, prefix: str = ""
+) -> zenoh.Config:
     """A peer session with scouting off that listens on exactly ``listen`` (none by default) and connects to
-    ``connect`` (e.g. ``tcp/127.0.0.1:7447``)."""
+    ``connect`` (e.g. ``tcp/127.0.0.1:7447``); with ``security`` (interfaces.lab.ZenohSecurity) authenticated, the
+    world's enforcing the access-control list of the run's ``prefix``, over TLS for tls/ endpoints
+    (interfaces.zenoh_security). A session that connects with security on fails to open when the world refuses it."""
     cfg = zenoh.Config()
     cfg.insert_json5("mode", '"peer"')
     cfg.insert_json5("scouting/multicast/enabled", "false")
@@ -32,6 +36,13 @@ def session_config(listen: list[str] | None = None, connect: list[str] | None = 
     cfg.insert_json5("listen/endpoints", json.dumps(listen or []))
     if connect:
         cfg.insert_json5("connect/endpoints", json.dumps(connect))
+    if security is not None:
+        from interfaces.zenoh_security import configure
+
+        configure(cfg, security, prefix)
+        if connect:  # a refused session says so at once rather than retrying in the background for ever
+            cfg.insert_json5("connect/exit_on_failure", "true")
+            cfg.insert_json5("connect/timeout_ms", "5000")
     return cfg
 
 

@@ -24,6 +24,9 @@ LAB_TESTS = (
     "tests/groundstation/test_lab.py",
     "tests/planning/test_problem_file.py",
 )
+# Tests that start processes on ports of their own (free ones, never the lab's): `e2e`, but free to run beside the
+# lab tests on the other worker.
+OWN_PORT_TESTS = ("tests/vehicle_fw/test_signing.py",)
 
 
 def pytest_collection_modifyitems(config, items):
@@ -33,6 +36,8 @@ def pytest_collection_modifyitems(config, items):
         if item.nodeid.startswith(LAB_TESTS):
             item.add_marker(pytest.mark.e2e)
             item.add_marker(pytest.mark.xdist_group("lab"))
+        elif item.nodeid.startswith(OWN_PORT_TESTS):
+            item.add_marker(pytest.mark.e2e)
 
 
 def pytest_sessionstart(session):

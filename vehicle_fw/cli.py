@@ -15,8 +15,10 @@ import sys
 from pathlib import Path
 
 from interfaces import ports
+from interfaces.mavlink_signing import SigningError
 from vehicle_fw.params import ParamError, ParameterStore, load_file
 from vehicle_fw.process import FirmwareProcess, Ports
+from vehicle_fw.signing import LinkSigning
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--world-host", default="127.0.0.1")
     p.add_argument("--hil-port", type=int, help="the world's HIL port for this vehicle (default 4560+I)")
     p.add_argument("--stats-file", type=Path, help="write loop statistics (JSON) here every 5 s and at exit")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file (PX4's: 32-byte key, 8-byte "
+                   "timestamp, mode 0600), written by SETUP_SIGNING (without one: a key lasts until exit)")  # fmt: skip
     p.add_argument("--log-level", default="INFO")
     return p
 
@@ -72,7 +76,12 @@ def main(argv: list[str] | None = None) -> int:
         world=(args.world_host, args.hil_port or ports.hil_port(i)),
     )
     try:
-        proc = FirmwareProcess(params, sysid, addresses, args.clock == "lockstep", args.stats_file)
+        signing = LinkSigning(args.signing_key, params.get_int("MAV_SIGN_CFG"))
+    except (SigningError, OSError) as exc:
+        print(f"vehicle-fw: --signing-key: {exc}", file=sys.stderr)
+        return 2
+    try:
+        proc = FirmwareProcess(params, sysid, addresses, args.clock == "lockstep", args.stats_file, signing)
     except OSError as exc:
         print(
             f"vehicle-fw: cannot open sockets ({addresses.mav_bind[0]}:{addresses.mav_bind[1]}): {exc}", file=sys.stderr

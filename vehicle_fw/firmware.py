@@ -137,6 +137,7 @@ class Firmware:
             max_arm_tilt_deg=p["COM_ARM_TILT"],
         )
         c["land_speed"], c["land_thrust_ramp"] = p["LND_SPEED"], p["LND_THR_RAMP"]
+        c["land_alt_max"] = p["LND_ALT_MAX"]
         c["hold_kp"], c["hold_kd"] = p["HLD_KP"], p["HLD_KD"]
         if c["bat_cells"] == 0:  # the battery is the one fitted at start
             c["bat_capacity_mah"], c["bat_cells"] = p["BAT_CAPACITY"], p.get_int("BAT_N_CELLS")

@@ -3,6 +3,12 @@
 The link keeps the buffers the compiled step (:mod:`vehicle_fw.step`) reads the HIL_SENSOR from and writes the
 HIL_ACTUATOR_CONTROLS into, the world's address (learned from each HIL_SENSOR), the HEARTBEAT announcement, and
 the parsing of every other message the world sends (ODOMETRY, through the direct codec or pymavlink).
+
+Once the world has spoken the socket reports ICMP errors (IP_RECVERR, set then and not before: the announcements
+to a world not yet listening would leave errors queued, and each one fails a later send): a datagram refused by
+its port means the world process is gone (:attr:`HilLink.refused`), which the firmware process ends on rather than
+fly a vehicle that no longer exists. A world that stops on purpose says so first (a HEARTBEAT with
+MAV_STATE_POWEROFF).
 """
 
 from __future__ import annotations
@@ -14,10 +20,13 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_fw.step import MAX_DATAGRAM, RECEIVED, REPLY, SCRATCH_ROW
 
+IP_RECVERR = 11  # Linux <netinet/in.h>; the socket module does not name it
+
 
 class HilLink:
     def __init__(self, sock: socket.socket, world_address: tuple[str, int], sysid: int, lockstep: bool):
         self.sock = sock
+        self.refused = False  # a datagram to the world was refused since it connected
         self.world_address = world_address
         self.sysid = sysid
         self.lockstep = lockstep
@@ -40,18 +49,37 @@ class HilLink:
         """The next datagram into the received row of :attr:`io`: (length, sender), or None when none is waiting."""
         try:
             return self.sock.recvfrom_into(self._received)
+        except ConnectionRefusedError:
+            self.refused = self.connected
+            return None
         except (BlockingIOError, InterruptedError, OSError):
             return None
 
     def sensor_from(self, address: tuple[str, int]) -> None:
         """A HIL_SENSOR came from ``address``: that is where the world is."""
         self.world_address = address
+        if not self.connected:
+            self._report_errors(True)
         self.connected = True
+
+    def _report_errors(self, on: bool) -> None:
+        try:
+            self.sock.setsockopt(socket.IPPROTO_IP, IP_RECVERR, int(on))
+        except (OSError, AttributeError):  # not Linux, or an in-process port: the world's loss is its silence then
+            pass
+
+    def world_left(self) -> None:
+        """The world said goodbye (it stops on purpose): its silence from now on is not its loss."""
+        self.connected = False
+        self.refused = False
+        self._report_errors(False)
 
     def reply(self, length: int) -> None:
         """Send the HIL_ACTUATOR_CONTROLS the compiled step wrote into the reply row of :attr:`io`."""
         try:
             self.sock.sendto(self._reply[:length], self.world_address)
+        except ConnectionRefusedError:
+            self.refused = self.connected
         except OSError:
             pass
 
@@ -75,5 +103,7 @@ class HilLink:
     def _send(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, self.world_address)
+        except ConnectionRefusedError:
+            self.refused = self.connected
         except OSError:
             pass

@@ -11,6 +11,10 @@ errors_count2: packets ignored, e.g. for another system) and never raise. A hand
 packet is a bug of this firmware, not bad input: it is counted apart (``handler_errors``, SYS_STATUS
 errors_count3, the stats file) and logged with its trace, and the packet is dropped.
 
+MAVLink 2 signing (vehicle_fw.signing): while a key is set, each datagram's frames are checked before anything acts
+on them (the compiled setpoint path is skipped, a signed frame being pymavlink's to parse) and everything sent is
+signed; SETUP_SIGNING sets the key.
+
 Parameters use PX4's bytewise encoding for INT32 (AUTOPILOT_VERSION advertises PARAM_ENCODE_BYTEWISE); a PARAM_SET
 with a C-cast integer (as MAVProxy sends) is recognised and accepted too.
 """
@@ -35,6 +39,7 @@ from vehicle_fw import mavlink_kernels as mk
 from vehicle_fw.commander import Result, px4_custom_mode
 from vehicle_fw.firmware import Firmware
 from vehicle_fw.params import ParameterStore
+from vehicle_fw.signing import LinkSigning
 from vehicle_fw.step import MAX_DATAGRAM, SCRATCH
 
 log = logging.getLogger("vehicle_fw.mavlink")
@@ -107,8 +112,10 @@ class MavlinkEndpoint:
         default_peers: list[tuple[str, int]],
         clock: Callable[[], float],
         load: Callable[[], int] = lambda: 0,
+        signing: LinkSigning | None = None,
     ):
         self.fw = firmware
+        self.signing = signing
         self.params = params
         self.sock = sock
         self.sysid = sysid
@@ -136,6 +143,11 @@ class MavlinkEndpoint:
         SET_ATTITUDE_TARGET (200 Hz from a ground station) goes straight to the compiled setpoint path; everything
         else through pymavlink (:meth:`handle_datagram`)."""
         fw = self.fw
+        if self.signing is not None and self.signing.active:
+            data = self.signing.accepted(bytes(self.inbuf[:n]), address)
+            if data:
+                self.handle_datagram(data, address)
+            return
         code = mk.attitude_target_frame(fw.state, self._inview, n, self._scratch, self.sysid, fw.t or 0.0)
         if code == mk.NOT_THIS:
             self.handle_datagram(bytes(self.inbuf[:n]), address)
@@ -408,6 +420,12 @@ class MavlinkEndpoint:
         out = self.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), list(reply))
         self._send(out, peer.address)
 
+    def _on_setup_signing(self, msg, peer: Peer) -> None:
+        if self.signing is None or not self._for_us(msg.target_system, msg.target_component):
+            self.ignored += 1
+            return
+        self.signing.setup(bytes(msg.secret_key), msg.initial_timestamp)
+
     def _on_timesync(self, msg, peer: Peer) -> None:
         if msg.tc1 == 0:
             now_ns = int(self.clock() * 1e9)
@@ -416,8 +434,11 @@ class MavlinkEndpoint:
     # --- send -----------------------------------------------------------------------------------------------------
     def _send(self, msg, address: tuple[str, int]) -> None:
         """Send a pymavlink message, or a frame the compiled half built."""
+        buf = msg if isinstance(msg, bytes | memoryview) else msg.pack(self.mav)
+        if self.signing is not None and self.signing.active:
+            buf = self.signing.outgoing(bytes(buf))
         try:
-            self.sock.sendto(msg if isinstance(msg, bytes | memoryview) else msg.pack(self.mav), address)
+            self.sock.sendto(buf, address)
         except OSError:
             pass
 
@@ -429,6 +450,8 @@ class MavlinkEndpoint:
 
     def _broadcast(self, msg) -> None:
         buf = msg if isinstance(msg, bytes | memoryview) else msg.pack(self.mav)
+        if self.signing is not None and self.signing.active:
+            buf = self.signing.outgoing(bytes(buf))
         for addr in self.peers:
             try:
                 self.sock.sendto(buf, addr)
@@ -691,4 +714,5 @@ _HANDLERS = {
     "MISSION_CLEAR_ALL": MavlinkEndpoint._on_mission_clear_all,
     "FILE_TRANSFER_PROTOCOL": MavlinkEndpoint._on_ftp,
     "TIMESYNC": MavlinkEndpoint._on_timesync,
+    "SETUP_SIGNING": MavlinkEndpoint._on_setup_signing,
 }

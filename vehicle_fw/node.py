@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_fw import step
 from vehicle_fw.firmware import Firmware
@@ -102,10 +103,12 @@ class FirmwareNode:
         world: tuple[str, int],
         lockstep: bool,
         clock=None,
+        signing=None,
     ):
         """``mav_sock`` and ``hil_sock`` are bound datagram ports (interfaces.datagram); ``peers`` the ground
         station's and the GCS's addresses, ``world`` the world's HIL address; ``clock`` has ``on_hil(t)`` and
-        ``now()`` (default :class:`HilClock`)."""
+        ``now()`` (default :class:`HilClock`); ``signing`` a :class:`~vehicle_fw.signing.LinkSigning` (default none: the
+        MAVLink side accepts everything and signs nothing)."""
         self.params = params
         self.sysid = sysid
         self.firmware = Firmware(params)
@@ -114,7 +117,8 @@ class FirmwareNode:
         self.stats = LoopStats()
         self.mav_sock = mav_sock
         self.hil_sock = hil_sock
-        self.endpoint = MavlinkEndpoint(self.firmware, params, mav_sock, sysid, peers, self.clock.now, self.stats.load)
+        self.endpoint = MavlinkEndpoint(self.firmware, params, mav_sock, sysid, peers, self.clock.now, self.stats.load,
+                                        signing)  # fmt: skip
         self.hil = HilLink(hil_sock, world, sysid, lockstep)
         self.synchronized = False  # the world marks MAVLink I/O points (lockstep)
 
@@ -176,3 +180,5 @@ class FirmwareNode:
         for msg in self.hil.parse(n):
             if msg.get_type() == "ODOMETRY":
                 self.endpoint.on_world_mocap(msg)
+            elif msg.get_type() == "HEARTBEAT" and msg.system_status == mavlink.MAV_STATE_POWEROFF:
+                self.hil.world_left()

@@ -71,6 +71,7 @@ class FirmwareProcess(FirmwareNode):
         ports: Ports,
         lockstep: bool,
         stats_file: Path | None = None,
+        signing=None,
     ):
         mav_sock = _udp_socket(ports.mav_bind)
         try:
@@ -79,7 +80,7 @@ class FirmwareProcess(FirmwareNode):
             mav_sock.close()
             raise
         super().__init__(params, sysid, mav_sock, hil_sock, [ports.api_peer, ports.gcs_peer], ports.world, lockstep,
-                         FirmwareClock())  # fmt: skip
+                         FirmwareClock(), signing)  # fmt: skip
         self.stats_file = stats_file
         self._stop = False
         self._next_announce = 0.0
@@ -111,8 +112,14 @@ class FirmwareProcess(FirmwareNode):
         sel.register(self.hil_sock, selectors.EVENT_READ, "hil")
         _set_receive_timeout(self.hil_sock, SYNCHRONIZED_WAIT)
         was_silent = True
+        code = 0
         try:
             while not self._stop:
+                if self.hil.refused:
+                    log.error("world gone: its HIL port %s:%d refuses datagrams (the world process stopped); "
+                              "stopping, exit code 3", *self.hil.world_address)  # fmt: skip
+                    code = 3
+                    break
                 silent = self.clock.hil_silent()
                 if silent != was_silent:
                     log.warning("world link %s", "silent: clock free-running" if silent else "up")
@@ -138,11 +145,13 @@ class FirmwareProcess(FirmwareNode):
         finally:
             self._write_stats()
             self.params.save()
+            if self.endpoint.signing is not None:
+                self.endpoint.signing.save()
             sel.close()
             self.mav_sock.close()
             self.hil_sock.close()
             log.info("stopped: %s", json.dumps(self.stats.summary()))
-        return 0
+        return code
 
     def _serve_synchronized(self) -> None:
         """Lockstep with I/O points: block on the HIL socket alone (one system call per step, no poll), MAVLink
@@ -172,6 +181,8 @@ class FirmwareProcess(FirmwareNode):
             hil_errors=self.hil.errors,
             rejected_setpoints=self.firmware.rejected_setpoints,
         )
+        if self.endpoint.signing is not None:
+            summary["signing"] = self.endpoint.signing.summary()
         try:
             self.stats_file.write_text(json.dumps(summary, indent=1))
         except OSError:

@@ -156,6 +156,7 @@ CONFIG = np.dtype(
         ("max_arm_tilt_deg", _f8),  # deg
         ("land_speed", _f8),  # m/s
         ("land_thrust_ramp", _f8),  # 1/s, fraction of hover per second
+        ("land_alt_max", _f8),  # m above home: the highest a landing is detected at (with a position fix)
         ("hold_kp", _f8),  # 1/s²
         ("hold_kd", _f8),  # 1/s
         ("bat_capacity_mah", _f8),

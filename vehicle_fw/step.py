@@ -66,6 +66,18 @@ def in_air(st, cfg):
 
 
 @njit(cache=True)
+def near_ground(st, cfg):
+    """Whether a stalled descent may be a landing: with a position fix, only within LND_ALT_MAX (0.3 m) above home.
+    A suspended load or the gripper that touches down first lightens the vehicle and stalls its descent too (seen:
+    carriers disarming 0.9 m up on a 0.8 m cable, and 0.47 m up on a 0.45 m one, and falling); the landing then
+    descends on. 0.3 m still lets a vehicle land resting on the payload it held."""
+    s = st[0]
+    if s.has_position_fix and s.has_home:
+        return s.position[2] - s.home[2] < cfg[0].land_alt_max
+    return True
+
+
+@njit(cache=True)
 def hover_thrust(st, cfg):
     """N: what has been flying the vehicle offboard, else its nominal weight."""
     s, c = st[0], cfg[0]
@@ -160,7 +172,7 @@ def control_step(st, cfg, t):
     s.collective = total
     if s.mode == _OFFBOARD and in_air(st, cfg):
         s.flying_thrust = f if math.isnan(s.flying_thrust) else s.flying_thrust + 0.01 * (f - s.flying_thrust)
-    if s.mode == _LAND and s.landing and outer_loop.landed(st, t):
+    if s.mode == _LAND and s.landing and outer_loop.landed(st, t) and near_ground(st, cfg):
         commander.disarm(st)
         s.landing = False
         events |= EV_DISARMED_LANDED

@@ -25,11 +25,13 @@ from interfaces.zenoh_session import GS_ALIVE, GS_BYE, GS_STATE, MOCAP_FRAME, SI
 
 
 class GroundBus:
-    def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool, fault_link=None):
-        """``fault_link``: the lockstep link (interfaces.lockstep_link.ParticipantLink) that fault requests take."""
+    def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool, fault_link=None,
+                 security=None):  # fmt: skip
+        """``fault_link``: the lockstep link (interfaces.lockstep_link.ParticipantLink) that fault requests take;
+        ``security``: the lab's interfaces.lab.ZenohSecurity for the ground station, or None."""
         self.fault_link = fault_link
         self.prefix = prefix.rstrip("/")
-        self.session = zenoh.open(session_config(connect=[endpoint]))
+        self.session = zenoh.open(session_config(connect=[endpoint], security=security, prefix=self.prefix))
         self._lock = threading.Lock()
         self._frames: list[wire.MocapFrame] = []
         self.frames_received = 0

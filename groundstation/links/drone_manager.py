@@ -24,6 +24,12 @@ converted to NED/FRD here and nowhere else.
 Link health: the age of the last packet and of the last heartbeat, message rates per type over the last second;
 the link is *down* when nothing has arrived for ``link_timeout`` (0.5 s: loss is detected within 1 s while the
 vehicle streams 150 messages/s). A malformed packet is counted (``malformed``) and dropped.
+
+Signing (the lab's ``mavlink.signing_key``): pymavlink's ``setup_signing`` arms the manager's MAVLink object, which
+then signs every message it packs and refuses every unsigned or wrongly signed one it parses; the frames the
+compiled kernels build (SET_ATTITUDE_TARGET, ODOMETRY) are signed on the same timestamp sequence
+(interfaces.mavlink_signing), and unsigned telemetry is refused before the direct codec sees it (counted in
+``unsigned_refused``: a vehicle that is not signing, e.g. never given the key).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import frames, so3
@@ -43,6 +50,7 @@ from dynamics import kernels as k
 from groundstation.links import mavlink_kernels as mk
 from groundstation.links.profiles import Profile
 from interfaces import mavlink_codec as codec
+from interfaces import mavlink_signing as ms
 from interfaces import ports
 
 MAV_RESULT = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
@@ -53,7 +61,10 @@ class LinkParams:
     sysid: int = ports.GS_SYSID  # the ground station's MAVLink identity (architecture.md §5)
     compid: int = ports.GS_COMPID
     command_timeout: float = 0.5  # s before a command is re-sent
-    command_retries: int = 3  # attempts in all
+    # Attempts in all (3 s). MAVSDK and QGroundControl try 3 times; over a lossy radio a try fails when the command
+    # or its ack is lost (one in three at 20 % loss each way, seen failing a release in `fleet faults`), so six
+    # keep a command's failure below 0.3 % there.
+    command_retries: int = 6
     link_timeout: float = 0.5  # s without any packet: link down
     prestream: float = 0.3  # s of setpoints before asking for OFFBOARD
     heartbeat_period: float = 1.0  # s, the ground station's own HEARTBEAT
@@ -306,9 +317,11 @@ class DroneManager:
         max_thrust: float,
         params: LinkParams = LinkParams(),
         sock=None,
+        signing_key: str | None = None,
     ):
         """``sock``: an already bound datagram port (interfaces.datagram; the in-process lab's memory port);
-        default: a UDP socket bound to ``bind``."""
+        default: a UDP socket bound to ``bind``. ``signing_key``: a MAVLink 2 signing key file (sign everything,
+        refuse the unsigned)."""
         self.name = name
         self.target_system = target_system
         self.address = address
@@ -339,12 +352,31 @@ class DroneManager:
         self._outview = memoryview(self._out)
         self._scratch = np.zeros(64, np.uint8)
         _warm_up(self._out, self._scratch)
+        self.unsigned_refused = 0
+        self.signing = False
+        if signing_key is not None:
+            stored = ms.read_key_file(signing_key)
+            if stored is None:
+                raise ms.SigningError(f"{signing_key} holds no key")
+            key, timestamp = stored
+            # pymavlink's own set-up (it only touches ``self.mav``): outgoing signed, unsigned refused.
+            mavutil.mavfile.setup_signing(self, key, sign_outgoing=True, allow_unsigned_callback=None,
+                                          initial_timestamp=max(timestamp, ms.now_timestamp()), link_id=0)  # fmt: skip
+            self.signing = True
 
     # --- I/O -------------------------------------------------------------------------------------------------
     def send(self, msg) -> None:
-        self._send_bytes(msg.pack(self.mav))
+        self._transmit(msg.pack(self.mav))  # signed by pymavlink when signing is on
 
     def _send_bytes(self, buf) -> None:
+        """Send a datagram; the compiled kernels' unsigned frames are signed first when signing is on."""
+        if self.signing and not buf[2] & ms.SIGNED:
+            s = self.mav.signing
+            buf = ms.sign(bytes(buf), s.secret_key, s.link_id, s.timestamp)
+            s.timestamp += 1  # as pymavlink advances it per packet: one sequence for both
+        self._transmit(buf)
+
+    def _transmit(self, buf) -> None:
         try:
             self.sock.sendto(buf, self.address)
             self.sent += 1
@@ -366,6 +398,9 @@ class DroneManager:
             frames = codec.split_frames(data)
             if frames is None:
                 self._parse(data, now_us)
+                continue
+            if self.signing:  # whole unsigned MAVLink 2 frames: refused, unsigned telemetry is not the vehicle's
+                self.unsigned_refused += len(frames)
                 continue
             for msgid, sysid, frame in frames:
                 fast = _FAST.get(msgid)

@@ -30,6 +30,7 @@ from interfaces.datagram import Poller
 from interfaces.lab import Lab
 from interfaces.lockstep_link import ParticipantLink
 from interfaces.wire import MocapFrame
+from interfaces.zenoh_security import lockstep_key, read_password
 
 
 class Bus(Protocol):
@@ -67,7 +68,7 @@ def make_manager(lab: Lab, i: int, link: LinkParams, bind_host: str, sock=None) 
     spec, p = lab.vehicles[i], lab.ports(i)
     return DroneManager(
         spec.name, p["sysid"], (p["host"], p["mav_port"]), (bind_host, p["api_port"]), PROFILES[spec.mavlink.profile],
-        spec.max_thrust, link, sock=sock,
+        spec.max_thrust, link, sock=sock, signing_key=spec.mavlink.signing_key,
     )  # fmt: skip
 
 
@@ -82,8 +83,10 @@ def open_edges(lab: Lab, lockstep: bool, link: LinkParams, bind_host: str | None
     try:
         for i, name in enumerate(names):
             managers[name] = make_manager(lab, i, link, bind)
-        ticks = ParticipantLink(lab.zenoh.endpoint) if lockstep else None
-        bus = GroundBus(lab.zenoh.endpoint, lab.zenoh.prefix, names, lockstep, fault_link=ticks)
+        security = lab.zenoh.security
+        seal = lockstep_key(read_password(security.password_file)) if security is not None else None
+        ticks = ParticipantLink(lab.zenoh.endpoint, seal) if lockstep else None
+        bus = GroundBus(lab.zenoh.endpoint, lab.zenoh.prefix, names, lockstep, fault_link=ticks, security=security)
         clock = LockstepClock(ticks) if lockstep else RealtimeClock(bus)
     except Exception:
         for m in managers.values():

@@ -55,6 +55,11 @@ HOVER_TOLERANCE = 0.02  # a hover within 2 % of the listed weight's thrust is le
 HOVER_MISMATCH = 0.25  # more than 25 % off is a mistake in the lab file
 REST_TOLERANCE = 0.03  # m, a placed payload is within this of its resting height
 PLAN_START_TOLERANCE = 0.15  # m, how far from a planned path's start its point may begin
+# A carried payload this far from its reference for this long is lost (a carrier failed, a cable broke): the step
+# fails and the mission aborts, rather than fly on with nothing under control. The shipped missions' worst is
+# 0.18 m (triangle_cbf, with its push).
+PAYLOAD_LOST_M = 0.5  # m
+PAYLOAD_LOST_FOR = 0.5  # s
 
 
 class StepFailedError(RuntimeError):
@@ -494,7 +499,7 @@ def _carry_along(
             yield from until(ctx, lambda: group.phase == CarryPhase.CARRYING or group not in gs.groups, 15.0,
                              f"taut cables under {payload}")  # fmt: skip
             if group not in gs.groups:
-                raise StepFailedError(f"the carry of {payload} was interrupted")
+                raise StepFailedError(f"the carry of {payload} was interrupted: {_interruption(gs, payload)}")
 
         def ref():
             return group.reference.at(ctx.t - group.t0).x
@@ -503,17 +508,29 @@ def _carry_along(
     ctx.payload_reference = (payload, ref)
     attitude: list[float] = []  # deg, of the rotations the cables can produce (a plank's roll about its line excluded)
     attitude_full: list[float] = []  # deg, the whole geodesic angle ‖log(R_dᵀR)‖ on SO(3)
+    far_since: float | None = None
     while ctx.t - t0 < duration:
         yield
         if len(by) > 1:
             if group not in gs.groups:
-                raise StepFailedError(f"the carry of {payload} was interrupted (see the events)")
+                raise StepFailedError(f"the carry of {payload} was interrupted: {_interruption(gs, payload)}")
             attitude.append(group.control.attitude_error_deg)
             attitude_full.append(group.control.attitude_error_full_deg)
         errors.append(float(np.linalg.norm(track_.position - ref())))
+        far_since = (far_since if far_since is not None else ctx.t) if errors[-1] > PAYLOAD_LOST_M else None
+        if far_since is not None and ctx.t - far_since >= PAYLOAD_LOST_FOR:
+            metrics.update(_stats("payload_error_m", errors), payload=payload, carriers=list(by))
+            raise StepFailedError(
+                f"{payload} lost: {errors[-1]:.2f} m from its reference for {PAYLOAD_LOST_FOR:g} s (more than "
+                f"{PAYLOAD_LOST_M:g} m: a carrier failed or the payload fell)"
+            )
     metrics.update(_stats("payload_error_m", errors), payload=payload, carriers=list(by))
     if attitude:
         metrics.update(_stats("attitude_error_deg", attitude), **_stats("attitude_error_full_deg", attitude_full))
+
+
+def _interruption(gs, payload: str) -> str:
+    return gs.interrupted.pop(payload, "its carriers were taken for another task (see the events)")
 
 
 def release(ctx: Context, s: schema.Release, metrics: dict) -> Ticks:

@@ -58,6 +58,25 @@ def test_dropout_probability_and_dropout_windows():
     assert all(n == ["a"] for t, n in names if t < 0.5) and all(n == ["a", "b"] for t, n in names if t >= 0.5)
 
 
+def test_a_degrade_window_loses_its_fraction_of_its_bodies_frames_and_delays_every_frame_while_it_lasts():
+    cfg = Mocap(rate=100.0, latency=0.0, position_noise=0.0, attitude_noise_deg=0.0)
+    mocap = MocapEmulator(cfg, ["a", "b"], np.random.default_rng(2))
+    mocap.degrade(["b"], fraction=0.5, latency=0.03, until=10.0)
+    seen, delays = {"a": 0, "b": 0}, []
+    for k in range(1400):  # 14 s at 100 Hz: 10 s degraded, then 4 s as before
+        t = k * 0.01
+        mocap.sample_if_due(t, np.zeros((2, 3)), np.tile([1.0, 0, 0, 0], (2, 1)))
+        for f in mocap.due(t):
+            delays.append((t, t - f.stamp_us * 1e-6))
+            if f.stamp_us < 10_000_000:
+                for name in f.names:
+                    seen[name] += 1
+    assert seen["a"] == 1000 and abs(seen["b"] / 1000 - 0.5) < 0.05  # only b's frames are lost
+    assert all(abs(d - 0.03) < 1e-9 for t, d in delays if 0.05 < t < 10.0)  # 30 ms late while it lasts
+    assert all(abs(d) < 1e-9 for t, d in delays if t > 10.1)  # and on time after
+    assert all(-1e-9 < d <= 0.03 + 1e-9 for t, d in delays if 10.0 <= t <= 10.1)  # the hand-over: never early
+
+
 def _lab():
     cfg = FleetConfig.model_validate(
         {

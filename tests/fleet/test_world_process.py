@@ -72,7 +72,7 @@ def test_two_lockstep_runs_with_the_same_seed_produce_identical_truth(tmp_path):
     assert not differing, f"truth differs from tick {differing[0]} on"
 
 
-def test_a_killed_firmware_is_declared_dead_within_2_s_and_the_world_keeps_stepping(tmp_path):
+def test_a_killed_firmware_is_declared_dead_within_6_s_in_lockstep_and_the_world_keeps_stepping(tmp_path):
     run = _start(tmp_path, "two_plank.yaml", "kill")
     session = zenoh.open(session_config(connect=[run.cfg.zenoh.endpoint]))
     events: queue.SimpleQueue = queue.SimpleQueue()
@@ -90,7 +90,7 @@ def test_a_killed_firmware_is_declared_dead_within_2_s_and_the_world_keeps_stepp
         time.sleep(1.0)
         killed_at = time.monotonic()
         os.kill(run.child("q2").proc.pid, signal.SIGKILL)
-        deadline = killed_at + 5.0
+        deadline = killed_at + 8.0
         dead = None
         while time.monotonic() < deadline:
             try:
@@ -102,7 +102,7 @@ def test_a_killed_firmware_is_declared_dead_within_2_s_and_the_world_keeps_stepp
                 break
         assert dead is not None, "no vehicle_dead event"
         assert dead[1]["vehicle"] == "q2"
-        assert dead[0] - killed_at < 2.0 + 0.5
+        assert 6.0 - 0.5 < dead[0] - killed_at < 6.0 + 0.5  # DEAD_AFTER_LOCKSTEP
         while not clocks.empty():
             clocks.get()
         t_before = clocks.get(timeout=5).time_us * 1e-6

@@ -112,7 +112,7 @@ def test_a_dead_vehicle_is_reported_within_one_second_and_commands_fail_clearly(
         assert time.monotonic() - t_kill < 1.0, "link loss not detected within 1 s"
     arm = mgr.arm()
     run(mgr, arm, 5.0)
-    assert arm.error == "q1: arm not acknowledged after 3 tries (1.5 s)"
+    assert arm.error == "q1: arm not acknowledged after 6 tries (3 s)"
 
 
 def test_malformed_packets_are_counted_and_ignored(firmware):

@@ -81,10 +81,9 @@ def test_a_firmware_killed_mid_carry_fails_the_carry_and_the_other_vehicle_lands
     assert carry["outcome"] == "failed" and "q1: link lost" in carry["message"], carry
     assert "abort: q1 is out of reach (link lost)" in out and "every vehicle in reach landed and disarmed" in out
     truth = TruthPositions.load(run_dir / "truth.bin")
-    # q2 came down by the abort, by truth. Where it ends depends on where the kill left the plank it still holds:
-    # on the ground (0.03–0.10 m), or — seen twice — disarmed while resting on the plank and then falling off it
-    # (0.8 m in its last second), which the fault catalogue still has to examine.
+    # q2 came down by the abort, by truth, and landed: it ends on the ground or resting on the plank it still holds
+    # (its landing is detected only within LND_ALT_MAX of home, not when the plank touching down first stalls it).
     z = truth.positions["q2"][:, 2]
-    assert z.max() > z[-1] + 0.3
+    assert z.max() > z[-1] + 0.3 and z[-1] < 0.3
     with (run_dir / "recording.mcap").open("rb") as f:  # the ground station closed its record as usual
         assert make_reader(f).get_summary().statistics.message_count > 1000
