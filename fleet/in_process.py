@@ -117,6 +117,7 @@ class _TickLink:
         self.lab = lab
         self.datagram: bytes | None = None
         self.malformed = 0
+        self.unsealed = 0  # nothing to seal in one process (world.stats counts refused datagrams of --secure)
 
     def send(self, datagram: bytes) -> None:
         self.datagram = datagram
