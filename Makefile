@@ -12,7 +12,7 @@ $(PY):
 
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,dev,ray]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,dev,ray,view,foxglove,qualisys,motioncapture]'
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -36,6 +36,7 @@ from fleet import launcher, runs
 from fleet.mission_run import EXIT_INVALID, validate
 from groundstation.missions.truth_judge import TruthPositions
 from interfaces.config_source import ConfigError
+from interfaces.progress import Progress
 
 LIFTED_M = 0.1  # m the payload must rise, by truth, for a trial to count as carried
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
@@ -172,10 +173,12 @@ def run_campaign(
 
     started = time.monotonic()
     results: list[dict] = []
+    progress = Progress(f"fleet campaign {mission.name}", len(plan), "trials", as_json)
 
     def report_trial(r: dict) -> None:
         results.append(r)
         verdict = "succeeded" if r["succeeded"] else r["outcome"]
+        progress.advance(note=f"{r['controller']} trial {r['trial']}: {verdict}")
         line = f"trial {r['trial']:3d} {r['controller']:11s} {verdict:9s} grasps {r['grasp_successes']}/" \
                f"{r['grasp_attempts']}  {r['message'][:70]}"  # fmt: skip
         print(json.dumps({"event": "trial", **r}) if as_json else line, flush=True)
@@ -186,6 +189,7 @@ def run_campaign(
         run_on_ray(plan, command, processes, cfg, jobs, address, report_trial)
     else:
         _run_here(plan, command, processes, cfg, runs_root, jobs, report_trial)
+    progress.close()
     report = {"mission": mission.name, "trials": trials, "seed": seed, "spread_m": spread, "ideal_lab": ideal,
               "overrides": list(overrides),
               "backend": backend, "wall_time_s": time.monotonic() - started, "controllers": {},

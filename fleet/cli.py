@@ -135,8 +135,18 @@ def cmd_up(args) -> int:
     if not supervisor.start_and_wait(args.timeout):
         return EXIT_INFRA
     obj, text = _run_table(run_dir)
+    viewer = None
+    if args.view:
+        from fleet import view
+
+        viewer, url = view.spawn(run_dir)
+        obj, text = {**obj, "view": url}, text + f"\n\nlive view: {url}"
     out.report(obj, text + "\n\nCtrl-C stops the fleet.")
-    code = supervisor.supervise()
+    try:
+        code = supervisor.supervise()
+    finally:
+        if viewer is not None:
+            view.stop_spawned(viewer)
     out.report({"event": "down", "run": str(run_dir)}, f"fleet stopped ({run_dir})")
     return code
 
@@ -403,8 +413,20 @@ def cmd_run(args) -> int:
     code, _run_dir = run_mission(Path(args.mission), Path(args.runs_root), args.seed, args.clock, args.json,
                                  args.controller, port_offset=args.port_offset, in_process=args.in_process,
                                  overrides=tuple(args.overrides), impair=tuple(args.impair),
-                                 signing=args.signing, secure=args.secure)  # fmt: skip
+                                 signing=args.signing, secure=args.secure, view=args.view)  # fmt: skip
     return code
+
+
+def cmd_view(args) -> int:
+    from fleet import runs, view
+
+    try:
+        run = runs.find(args.run, Path(args.runs_root))
+    except LookupError as exc:
+        print(f"fleet view: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    mode = "live" if args.live else "replay" if args.replay else None
+    return view.view(run, args.host, args.port, mode, args.rate, args.foxglove)
 
 
 def cmd_faults(args) -> int:
@@ -516,6 +538,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(<vehicle>.signing.key in the run directory, mode 0600); unsigned commands refused")  # fmt: skip
     up.add_argument("--secure", action="store_true", help="zenoh with users, the world's access-control list and "
                     "TLS; the ground station reads the run's gs.fleet.json")  # fmt: skip
+    up.add_argument("--view", action="store_true", help="open the live 3D view alongside (fleet view)")
     up.add_argument("--json", action="store_true")
     up.set_defaults(func=cmd_up)
 
@@ -571,7 +594,20 @@ def build_parser() -> argparse.ArgumentParser:
                    "in the run directory); the firmwares refuse unsigned commands; the station signs")  # fmt: skip
     r.add_argument("--secure", action="store_true", help="zenoh with users, the world's access-control list and "
                    "TLS, credentials made for the run (run directory's zenoh/)")  # fmt: skip
+    r.add_argument("--view", action="store_true", help="open the live 3D view alongside (fleet view)")
     r.set_defaults(func=cmd_run)
+
+    vw = sub.add_parser("view", help="the 3D view of a run in the browser: live while it runs, else its replay")
+    vw.add_argument("run", nargs="?", help="a run directory or its name (default: the newest run)")
+    how = vw.add_mutually_exclusive_group()
+    how.add_argument("--live", action="store_true", help="live from the run's zenoh keys")
+    how.add_argument("--replay", action="store_true", help="replay its recording.mcap with a time slider")
+    vw.add_argument("--host", default="127.0.0.1", help="address to serve the page on (default 127.0.0.1)")
+    vw.add_argument("--port", type=int, help="default: 8090 + the run's port offset")
+    vw.add_argument("--rate", type=float, default=50.0, help="live frames per second (default 50)")
+    vw.add_argument("--foxglove", action="store_true", help="also serve the live scene to Foxglove over its "
+                    "WebSocket protocol (foxglove-sdk), port 8765 + the run's offset")  # fmt: skip
+    vw.set_defaults(func=cmd_view)
 
     fc = sub.add_parser("faults", help="fly a mission once per fault of the catalogue, injected mid-carry, and "
                         "tabulate what the system did (docs/faults.md)")  # fmt: skip

@@ -126,11 +126,10 @@ class Payload(lab.Payload):
     friction: Positive = 0.8
 
 
-class Obstacle(Strict):
+class Obstacle(lab.Obstacle):
+    model_config = STRICT
     name: str = Field(min_length=1, pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
     size: tuple[Positive, Positive, Positive]  # m, full extents
-    position: Vec3  # m, centre
-    yaw_deg: float = 0.0
 
 
 class HoseHolder(lab.HoseHolder):

@@ -39,6 +39,7 @@ import yaml
 
 from fleet.mission_run import EXIT_INVALID, validate
 from interfaces.config_source import ConfigError
+from interfaces.progress import Progress
 
 INJECT_AFTER = 2.0  # s into the carry (simulated for a mission fault, wall for a signal or link)
 RUN_TIMEOUT = 420.0  # s of wall time before a run counts as hung
@@ -192,6 +193,7 @@ def run_catalogue(mission_path: Path, runs_root: Path, out_dir: Path | None = No
           f"{carry['payload']} by {', '.join(carry['by'])}, {clock or mission.head.clock or 'lockstep'}; runs in "
           f"{out_dir}", flush=True)  # fmt: skip
     base_seed = seed if seed is not None else (mission.head.seed if mission.head.seed is not None else cfg.seed)
+    progress = Progress(f"fleet faults {mission.name}", len(cases), "faults", as_json)
     for n, case in enumerate(cases, 1):
         row = fly_case(doc, mission_path, case, carry["by"][0], out_dir, seed, clock)
         if not row.injected:  # the run failed before the carry: that is not the fault's doing; fly it once more
@@ -206,6 +208,8 @@ def run_catalogue(mission_path: Path, runs_root: Path, out_dir: Path | None = No
             print(f"[{n:2d}/{len(cases)}] {case.name:24s} exit {row.exit_code}  {'safe' if row.safe else 'NOT SAFE'}"
                   f"  {row.system}", flush=True)  # fmt: skip
         write_tables(rows, out_dir, mission.name, clock or mission.head.clock or "lockstep")
+        progress.advance(note=f"{case.name}: {'safe' if row.safe else 'NOT SAFE'}")
+    progress.close()
     print(f"\n{sum(r.safe for r in rows)} of {len(rows)} faults ended safe; table: {out_dir / 'faults.md'}")
     return 0 if all(r.safe for r in rows) else 1
 

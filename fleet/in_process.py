@@ -144,12 +144,16 @@ class _LabBus:
         self.fault_requests = fault_requests
         self.clock = clock
         self.latest_state: dict[str, bytes] = {}
+        self.latest_step: bytes | None = None
 
     def join(self) -> None:
         """The world here runs only when the ground station's clock asks it to: nothing to announce."""
 
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self.latest_state[vehicle] = payload
+
+    def publish_step(self, payload: bytes) -> None:
+        self.latest_step = payload
 
     def request_fault(self, kind: str, fields: dict) -> _FaultAnswer:
         answer: queue.SimpleQueue = queue.SimpleQueue()

@@ -51,12 +51,13 @@ def run_mission(
     mission_path: Path, runs_root: Path, seed: int | None = None, clock: str | None = None, as_json: bool = False,
     controller: str | None = None, quiet: bool = False, port_offset: int | None = None, in_process: bool = False,
     overrides: tuple[str, ...] = (), impair: tuple[str, ...] = (), signing: bool = False, secure: bool = False,
+    view: bool = False,
 ) -> tuple[int, Path | None]:  # fmt: skip
     """Fly a mission in a fresh simulated fleet, as processes or in this process (``in_process``, lockstep only);
     (exit code, run directory). ``overrides``: ``KEY=VALUE`` settings of the mission file (``--set``); ``impair``:
     ``VEHICLE:SPEC`` impairment relays on MAVLink links (fleet.impairment); ``signing``: MAVLink 2 signing with a
     fresh key per vehicle; ``secure``: the lab's zenoh authenticated, access-controlled and over TLS
-    (interfaces.zenoh_security)."""
+    (interfaces.zenoh_security); ``view``: the live 3D view alongside (fleet.view)."""
 
     def emit(obj: dict) -> None:
         if quiet:
@@ -79,9 +80,9 @@ def run_mission(
         return EXIT_INVALID, None
     if secure:
         cfg = cfg.model_copy(update={"zenoh": cfg.zenoh.model_copy(update={"secure": True})})
-    if (relays or signing or cfg.zenoh.secure) and in_process:
-        print("fleet run: --impair, --signing and --secure need real processes (real sockets), not --in-process; "
-              "nothing started", file=sys.stderr)  # fmt: skip
+    if (relays or signing or cfg.zenoh.secure or view) and in_process:
+        print("fleet run: --impair, --signing, --secure and --view need real processes (real sockets), not "
+              "--in-process; nothing started", file=sys.stderr)  # fmt: skip
         return EXIT_INVALID, None
     seed = seed if seed is not None else mission.head.seed
     if seed is not None:
@@ -127,6 +128,7 @@ def run_mission(
     if as_json:
         cmd.append("--json")
     flight: list[_GroundStation] = []
+    viewer = None
     try:
         # The ground station starts with the fleet rather than after it: its ~2 s of imports overlap the world's
         # and the firmwares' start-up, and it waits for their heartbeats and the world's first tick itself.
@@ -136,8 +138,15 @@ def run_mission(
 
         if not supervisor.start_and_wait(60.0, world_up=False, on_started=start_ground_station):
             return EXIT_INFRA, run_dir
+        if view:
+            from fleet import view as live_view
+
+            viewer, url = live_view.spawn(run_dir)
+            emit({"event": "view", "url": url, "text": f"fleet run: live view at {url}"})
         return _fly(flight[0], run, stop, emit, mission, run_dir), run_dir
     finally:
+        if viewer is not None:
+            live_view.stop_spawned(viewer)
         for gs in flight:
             gs.close()
         supervisor.stop()

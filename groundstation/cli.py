@@ -82,6 +82,8 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
         return EXIT_INFRA
     recorder = Recorder(run_dir / "recording.mcap")
     runner = MissionRunner(gs, mission, say, recorder)
+    # The scene's static part as this mission has it (Δ, planned paths): what a live view of the run draws.
+    (run_dir / "scene.json").write_text(json.dumps(runner.scene.static_update(0)))
     code = EXIT_OK
     try:
         outcome = runner.run()
@@ -144,11 +146,16 @@ def cmd_plan(args) -> int:
     except ConfigError as exc:
         print(f"groundstation plan: invalid problem, nothing solved:\n{exc}", file=sys.stderr)
         return EXIT_INVALID
+    from interfaces.progress import Progress
+
+    progress = Progress(f"groundstation plan {problem.name}", None, "IPOPT iterations", args.json, every=1.0)
     try:
-        result = problem.solve()
+        result = problem.solve(on_iteration=lambda _k: progress.advance())
     except ValueError as exc:  # no initial guess: A* found no free path
         print(f"groundstation plan: {problem.name}: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        progress.close()
     out = Path(args.output)
     problem_file.write_plan(result, out, problem)
     report = {"problem": problem.name, "status": result.status, "success": result.success, "t_f": result.t_f,
@@ -213,6 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--plot", help="write a PNG of the plan")
     plan.add_argument("--json", action="store_true")
     plan.set_defaults(func=cmd_plan)
+    from groundstation.preflight import cli as preflight  # `groundstation check` (docs/preflight.md)
+
+    preflight.add_parser(sub)
+    from groundstation.mocap import cli as mocap  # `groundstation mocap` (docs/mocap-bridges.md)
+
+    mocap.add_parser(sub)
     return p
 
 

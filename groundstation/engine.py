@@ -389,11 +389,13 @@ class GroundStation:
             | (wire.FLAG_CBF if v.cbf_modified else 0)
             | (wire.FLAG_FALLBACK if v.fallback else 0)
             | (wire.FLAG_VEKF if v.cable.running else 0)
+            | (wire.FLAG_MAGNET if m.magnet_on else 0)
         )
         F = v.command.F if v.command is not None else np.zeros(3)
         return wire.VehicleState(
             v.name, tick.index, tick.time_us, flags, v.controller_name, v.cable_mode, s.x_Q, s.v_Q, s.x_L, s.v_L,
             s.q, s.omega, F, v.x_ref, v.error, v.thrust_sent,
+            _or_nan(m.telemetry.voltage), _or_nan(m.telemetry.battery_remaining),
         )  # fmt: skip
 
     # --- running --------------------------------------------------------------------------------------------
@@ -546,3 +548,8 @@ class GroundStation:
 
 
 _ZERO3 = np.zeros(3)
+
+
+def _or_nan(value: float | None) -> float:
+    """A telemetry value for gs/state: NaN where the autopilot has not reported it."""
+    return math.nan if value is None else float(value)

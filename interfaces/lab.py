@@ -10,7 +10,7 @@ What is here is what both sides must agree on:
     .mavlink.{sysid, host, mav_port, api_port, gcs_port, hil_port, profile}
     world.payloads[j].{name, shape, size, mass, inertia, plates[k].{name, position, size, thickness}},
     world.hoses[h].{name, links, length [m], mass [kg], held_by[k].{vehicle, joint}, tether [m]},
-    world.mocap.{rate, forward}, clock, zenoh.{endpoint, prefix}, seed
+    world.mocap.{rate, forward, bodies, up_axis, host, port}, clock, zenoh.{endpoint, prefix}, seed
 
 A vehicle with ``gripper: null`` flies without a cable and gripper (a hose holder: its centre of mass is the hose
 joint it holds, dissertation §7.2). A hose is the lumped-mass cable of §7.2: ``links`` equal links of
@@ -214,9 +214,44 @@ class Mocap(LabModel):
     # Who sends each vehicle its own pose (ODOMETRY): the world, over the HIL link, as a mocap system wired to the
     # drones would; the ground station, over MAVLink at 50 Hz, as in the real lab; or nobody (no position fix).
     forward: Literal["world", "groundstation", "off"] = "world"
+    # A real lab's mocap system, as its bridge reads it (groundstation mocap, docs/mocap-bridges.md); a simulated
+    # world ignores these. bodies: lab body name → the mocap system's rigid-body name (a body not listed keeps its
+    # own name); up_axis: the system's vertical axis (QTM and Vicon: z; OptiTrack Motive's default: y); host and
+    # port: where its server is (the bridge's --host and --port override them).
+    bodies: dict[str, str] = Field(default_factory=dict)
+    up_axis: Literal["z", "y"] = "z"
+    host: str | None = None
+    port: int | None = Field(default=None, ge=1, le=65535)
+
+    @model_validator(mode="after")
+    def _one_lab_body_per_system_body(self):
+        seen: dict[str, str] = {}
+        for lab_name, system_name in self.bodies.items():
+            if not system_name:
+                raise ValueError(f"bodies: {lab_name!r} maps to an empty rigid-body name")
+            if system_name in seen:
+                raise ValueError(f"bodies: {seen[system_name]!r} and {lab_name!r} both map to the rigid body "
+                                 f"{system_name!r}")  # fmt: skip
+            seen[system_name] = lab_name
+        return self
+
+    def system_name(self, body: str) -> str:
+        """The mocap system's rigid-body name of the lab body ``body``."""
+        return self.bodies.get(body, body)
+
+
+class Obstacle(LabModel):
+    """A box in the lab (a wall, a crate): the simulated world collides with it, the live view and the recording's
+    scene draw it."""
+
+    name: str = Field(min_length=1, pattern=NAME)
+    size: Vec3  # m, full extents
+    position: Vec3  # m, centre, world
+    yaw_deg: float = 0.0  # deg about world +z
 
 
 class World(LabModel):
+    obstacles: list[Obstacle] = Field(default_factory=list)
     payloads: list[Payload] = Field(default_factory=list)
     hoses: list[Hose] = Field(default_factory=list)
     mocap: Mocap = Mocap()

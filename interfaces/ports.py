@@ -13,6 +13,8 @@ GCS_PORT = 14550  # QGroundControl / MAVProxy, shared by every vehicle and run
 ZENOH_BASE_PORT = 7447
 RELAY_FW_BASE = 15540  # + i: an impairment relay's firmware side for vehicle i (fleet.impairment)
 RELAY_GS_BASE = 15580  # + i: its ground-station side
+VIEW_PORT = 8090  # TCP: the live view's web page (fleet view), + the run's offset
+FOXGLOVE_PORT = 8765  # TCP: the Foxglove WebSocket server (fleet view --foxglove), + the run's offset
 
 GS_SYSID, GS_COMPID = 246, 190  # the ground station's MAVLink identity (never 255 or 0: QGroundControl's and "any")
 

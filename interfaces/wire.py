@@ -14,11 +14,12 @@ times in integer microseconds.
                        f64 cable length [m], f64 cable tension [N], u8 magnet on, u8 alive, u8 payload_len, the
                        payload held ("" if none). Evaluation only: the ground station's control path never reads it.
     sim/event          JSON {"t": s, "kind": str, "vehicle": str | null, ...details}.
-    gs/state/<vehicle> b"SKGS" u16 version=1, u16 flags, u64 tick, i64 time_us, u8 controller, u8 cable_mode, u8 len,
-                       name, then 28 × f64: x_Q, v_Q (mocap filter), x_L, v_L, q, ω (VEKF), F [N, world], x_ref, e
-                       (measured − reference) [m], thrust [0, 1]. flags: bit 0 link up, 1 own mocap fresh, 2 armed,
-                       3 offboard, 4 cable taut (measured), 5 CBF modified the command, 6 VMPC fell back to GeoPD,
-                       7 VEKF running; controller and cable_mode index :data:`CONTROLLERS` and :data:`CABLE_MODES`.
+    gs/state/<vehicle> b"SKGS" u16 version=2, u16 flags, u64 tick, i64 time_us, u8 controller, u8 cable_mode, u8 len,
+                       name, then 30 × f64: x_Q, v_Q (mocap filter), x_L, v_L, q, ω (VEKF), F [N, world], x_ref, e
+                       (measured − reference) [m], thrust [0, 1], battery voltage [V] and remaining [%] (NaN: not
+                       reported). flags: bit 0 link up, 1 own mocap fresh, 2 armed, 3 offboard, 4 cable taut
+                       (measured), 5 CBF modified the command, 6 VMPC fell back to GeoPD, 7 VEKF running, 8 magnet
+                       commanded on; controller and cable_mode index :data:`CONTROLLERS` and :data:`CABLE_MODES`.
 
 Every decoder raises :class:`WireError` on a payload that does not follow its layout (wrong magic or version,
 truncated, trailing bytes, bad UTF-8), never anything else, so a bad sample cannot crash a loop.
@@ -41,7 +42,8 @@ _TRUTH_HEAD = struct.Struct("<4sHHHHQq")
 _TRUTH_BODY = struct.Struct("<13d")
 _TRUTH_VEHICLE = struct.Struct("<6dBB")
 _STATE_HEAD = struct.Struct("<4sHHQqBB")
-_STATE_BODY = struct.Struct("<28d")
+_STATE_BODY = struct.Struct("<30d")
+STATE_VERSION = 2
 
 
 class CableMode(enum.StrEnum):
@@ -57,6 +59,7 @@ CONTROLLERS = ("idle", "position", "feedforward", "geopd", "vmpc", "centralized"
 CABLE_MODES = tuple(CableMode)  # gs/state's u8 cable_mode indexes this
 FLAG_LINK, FLAG_MOCAP, FLAG_ARMED, FLAG_OFFBOARD = 1, 2, 4, 8
 FLAG_TAUT, FLAG_CBF, FLAG_FALLBACK, FLAG_VEKF = 16, 32, 64, 128
+FLAG_MAGNET = 256
 
 
 class WireError(ValueError):
@@ -279,21 +282,23 @@ class VehicleState:
     x_ref: np.ndarray
     error: np.ndarray
     thrust: float
+    battery_voltage: float = float("nan")  # V, as the autopilot last reported it (NaN: not reported)
+    battery_remaining: float = float("nan")  # %, likewise
 
 
 def encode_state(s: VehicleState) -> bytes:
-    head = _STATE_HEAD.pack(
-        STATE_MAGIC, 1, s.flags, s.tick, s.time_us, CONTROLLERS.index(s.controller), CABLE_MODES.index(s.cable_mode)
-    )
-    body = np.concatenate([s.x_Q, s.v_Q, s.x_L, s.v_L, s.q, s.omega, s.F, s.x_ref, s.error, [s.thrust]])
+    head = _STATE_HEAD.pack(STATE_MAGIC, STATE_VERSION, s.flags, s.tick, s.time_us, CONTROLLERS.index(s.controller),
+                            CABLE_MODES.index(s.cable_mode))  # fmt: skip
+    body = np.concatenate([s.x_Q, s.v_Q, s.x_L, s.v_L, s.q, s.omega, s.F, s.x_ref, s.error,
+                           [s.thrust, s.battery_voltage, s.battery_remaining]])  # fmt: skip
     return head + _name(s.name) + body.astype("<f8").tobytes()
 
 
 def decode_state(buf: bytes) -> VehicleState:
     r = _Reader(buf, "ground-station state")
     magic, version, flags, tick, time_us, ctrl, mode = r.unpack(_STATE_HEAD)
-    if magic != STATE_MAGIC or version != 1:
-        raise WireError(f"not a version-1 ground-station state (magic {magic!r}, version {version})")
+    if magic != STATE_MAGIC or version != STATE_VERSION:
+        raise WireError(f"not a version-{STATE_VERSION} ground-station state (magic {magic!r}, version {version})")
     if ctrl >= len(CONTROLLERS) or mode >= len(CABLE_MODES):
         raise WireError(f"ground-station state with controller {ctrl} / cable mode {mode} out of range")
     name = r.name()
@@ -302,4 +307,5 @@ def decode_state(buf: bytes) -> VehicleState:
     return VehicleState(
         name, tick, time_us, flags, CONTROLLERS[ctrl], CABLE_MODES[mode],
         v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18], v[18:21], v[21:24], v[24:27], float(v[27]),
+        float(v[28]), float(v[29]),
     )  # fmt: skip

@@ -8,11 +8,14 @@ session reaches the lab through it — then allows by user:
     groundstation  subscribe and query everything under the run's prefix; put only ``gs/**`` (its state, its
                    goodbye); declare the ``gs/alive`` token; query ``sim/fault/**``
     observer       subscribe to everything under the prefix; nothing else (a live view, a logger)
+    mocap_bridge   subscribe to everything; put only ``mocap/frame`` (a real motion-capture system's bridge,
+                   groundstation.mocap, connecting to the lab's router)
 
-and denies the rest, so only the world puts ``mocap/frame``, ``sim/clock`` and ``sim/truth`` and only the ground
-station asks for faults. With TLS (``tls/`` endpoints) the world presents a certificate and every session checks it
-against the lab's CA. The lockstep link (interfaces.lockstep) is no zenoh link: with security on, the ground
-station seals each datagram it sends the world with an HMAC keyed by its password (:func:`lockstep_key`).
+and denies the rest, so only the world and a mocap bridge put ``mocap/frame``, only the world ``sim/clock`` and
+``sim/truth``, and only the ground station asks for faults. With TLS (``tls/`` endpoints) the world presents a
+certificate and every session checks it against the lab's CA. The lockstep link (interfaces.lockstep) is no zenoh
+link: with security on, the ground station seals each datagram it sends the world with an HMAC keyed by its password
+(:func:`lockstep_key`).
 
 The files (passwords, dictionary, certificates) are named by the fleet file's ``zenoh.security`` block
 (interfaces.lab.ZenohSecurity) or made per run by ``--secure`` (fleet.zenoh_credentials).
@@ -32,6 +35,7 @@ class Role(Enum):
     WORLD = "world"
     GROUND_STATION = "groundstation"
     OBSERVER = "observer"
+    MOCAP_BRIDGE = "mocap_bridge"
 
 
 _READ = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
@@ -52,15 +56,17 @@ def access_control(prefix: str) -> dict:
         rule("gs_put", ["put", "delete"], "ingress", [f"{p}/gs/**"]),
         rule("gs_token", ["liveliness_token"], "ingress", [f"{p}/gs/alive"]),
         rule("gs_fault", ["query"], "ingress", [f"{p}/sim/fault/**"]),
+        rule("mocap_put", ["put"], "ingress", [f"{p}/mocap/frame"]),
     ]
     return {
         "enabled": True,
         "default_permission": "deny",
         "rules": rules,
-        "subjects": [{"id": r.value, "usernames": [r.value]} for r in (Role.GROUND_STATION, Role.OBSERVER)],
+        "subjects": [{"id": r.value, "usernames": [r.value]} for r in Role if r is not Role.WORLD],
         "policies": [
             {"rules": ["read", "deliver", "gs_put", "gs_token", "gs_fault"], "subjects": [Role.GROUND_STATION.value]},
             {"rules": ["read", "deliver"], "subjects": [Role.OBSERVER.value]},
+            {"rules": ["read", "deliver", "mocap_put"], "subjects": [Role.MOCAP_BRIDGE.value]},
         ],
     }
 

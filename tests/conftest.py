@@ -22,6 +22,7 @@ LAB_TESTS = (
     "tests/groundstation/test_closed_loop.py",
     "tests/groundstation/test_drone_manager.py",
     "tests/groundstation/test_lab.py",
+    "tests/groundstation/test_preflight.py",
     "tests/planning/test_problem_file.py",
 )
 # Tests that start processes on ports of their own (free ones, never the lab's): `e2e`, but free to run beside the

@@ -21,17 +21,29 @@ import threading
 import zenoh
 
 from interfaces import wire
-from interfaces.zenoh_session import GS_ALIVE, GS_BYE, GS_STATE, MOCAP_FRAME, SIM_FAULT, key, session_config
+from interfaces.zenoh_session import (
+    CONNECT_TIMEOUT,
+    GS_ALIVE,
+    GS_BYE,
+    GS_STATE,
+    GS_STEP,
+    MOCAP_FRAME,
+    SIM_FAULT,
+    key,
+    session_config,
+)
 
 
 class GroundBus:
     def __init__(self, endpoint: str, prefix: str, vehicles: list[str], lockstep: bool, fault_link=None,
-                 security=None):  # fmt: skip
+                 security=None, connect_timeout: float = CONNECT_TIMEOUT):  # fmt: skip
         """``fault_link``: the lockstep link (interfaces.lockstep_link.ParticipantLink) that fault requests take;
-        ``security``: the lab's interfaces.lab.ZenohSecurity for the ground station, or None."""
+        ``security``: the lab's interfaces.lab.ZenohSecurity for the ground station, or None; ``connect_timeout``:
+        s to reach the lab's router before the session fails (zenoh.ZError)."""
         self.fault_link = fault_link
         self.prefix = prefix.rstrip("/")
-        self.session = zenoh.open(session_config(connect=[endpoint], security=security, prefix=self.prefix))
+        self.session = zenoh.open(session_config(connect=[endpoint], security=security, prefix=self.prefix,
+                                                 connect_timeout=connect_timeout))  # fmt: skip
         self._lock = threading.Lock()
         self._frames: list[wire.MocapFrame] = []
         self.frames_received = 0
@@ -45,6 +57,7 @@ class GroundBus:
             )
             for v in vehicles
         }
+        self._step = self.session.declare_publisher(key(self.prefix, GS_STEP))
         self._lockstep = lockstep
         self._token = None  # gs/alive, declared by join()
 
@@ -74,6 +87,9 @@ class GroundBus:
     def publish_state(self, vehicle: str, payload: bytes) -> None:
         self._state[vehicle].put(payload)
 
+    def publish_step(self, payload: bytes) -> None:
+        self._step.put(payload)
+
     def request_fault(self, kind: str, fields: dict) -> FaultRequest | LinkFaultRequest:
         """Ask the simulated world for a fault. The world answers only while it steps, and in lockstep it steps
         only after our acknowledgement, so the reply is polled on later ticks instead of waited for."""
@@ -90,7 +106,7 @@ class GroundBus:
             self._token.undeclare()
         for sub in self._subs:
             sub.undeclare()
-        for pub in self._state.values():
+        for pub in [*self._state.values(), self._step]:
             pub.undeclare()
         self.session.close()
 

@@ -328,6 +328,7 @@ class DroneManager:
         self.profile = profile
         self.max_thrust = max_thrust  # N, total of the motors: the scale of the normalised thrust
         self.params = params
+        self.magnet_on = False  # the gripper last commanded on (MAV_CMD_DO_GRIPPER grab)
         self.mav = mavlink.MAVLink(None, srcSystem=params.sysid, srcComponent=params.compid)
         self.mav.robust_parsing = True
         self.sock = sock if sock is not None else _bind_udp(name, bind)
@@ -622,6 +623,7 @@ class DroneManager:
 
     def gripper(self, grab: bool) -> Operation:
         label = "gripper grab" if grab else "gripper release"
+        self.magnet_on = grab  # as commanded (what gs/state reports); the world's truth says whether it holds
         return self.start(Command(label, mavlink.MAV_CMD_DO_GRIPPER, (1.0, 1.0 if grab else 0.0)))
 
     def get_param(self, name: str) -> Operation:

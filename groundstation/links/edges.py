@@ -11,8 +11,9 @@ and every mission step run the same way on any of them:
   hands fault requests straight to its world, and a clock that steps that world.
 
 A bus has ``join()`` (called once the engine is built: a lockstep world waits for it from then on),
-``publish_state(vehicle, payload)``, ``request_fault(kind, fields)`` (an object whose ``poll()`` gives
-None until the world answers (ok, message)) and ``close()``; a clock has ``lockstep``, ``next()``,
+``publish_state(vehicle, payload)``, ``publish_step(payload)`` (a mission step started or ended),
+``request_fault(kind, fields)`` (an object whose ``poll()`` gives None until the world answers (ok, message)) and
+``close()``; a clock has ``lockstep``, ``next()``,
 ``take_frames()``, ``done(tick)`` and ``close()``.
 """
 
@@ -36,6 +37,7 @@ from interfaces.zenoh_security import lockstep_key, read_password
 class Bus(Protocol):
     def join(self) -> None: ...
     def publish_state(self, vehicle: str, payload: bytes) -> None: ...
+    def publish_step(self, payload: bytes) -> None: ...
     def request_fault(self, kind: str, fields: dict): ...
     def close(self) -> None: ...
 

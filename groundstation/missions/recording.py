@@ -1,7 +1,9 @@
 """The MCAP telemetry recording of a mission run: what the ground station saw (``/mocap``), estimated (``/gs/state``)
-and commanded (``/gs/command``), the run's ``/events`` and ``/steps``, and, after the run, the world's ground truth
-(``/truth``, from its ``--truth-log``). Messages are JSON with a JSON Schema per channel, so the file opens in
-Foxglove and with the ``mcap`` package.
+and commanded (``/gs/command``), the run's ``/events`` and ``/steps``, the scene as the live view draws it
+(``/scene``: ``foxglove.SceneUpdate``, ``/tf``: ``foxglove.FrameTransforms``, :mod:`groundstation.scene`) and,
+after the run, the world's ground truth (``/truth``, from its ``--truth-log``). Messages are JSON with a JSON Schema
+per channel, so the file opens in Foxglove (its 3D panel draws ``/scene`` in the frames of ``/tf``) and with the
+``mcap`` package.
 
 Units SI (m, m/s, rad/s, N, N·m), world frame ENU z up, quaternions (w, x, y, z) world ← body, angular velocities
 of bodies in the body frame. Log and publish times are the message's simulated time in nanoseconds (``t_us``·1000).
@@ -24,6 +26,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from groundstation.scene import foxglove_json
 from interfaces import wire
 
 # --- JSON Schemas -------------------------------------------------------------------------------------------------
@@ -85,10 +88,12 @@ TOPICS: dict[str, dict] = {
             "x_ref": _vec(3, "reference of the controlled point [m], world ENU"),
             "error": _vec(3, "controlled point − reference [m], world ENU"),
             "thrust": {**_NUMBER, "description": "normalised thrust sent [0, 1]"},
+            "battery_v": {**_NUMBER, "description": "battery voltage the autopilot reported [V], null if none"},
+            "battery_pct": {**_NUMBER, "description": "battery remaining the autopilot reported [%], null if none"},
             "flags": {
                 "type": "integer",
                 "description": "bit 0 link up, 1 own mocap fresh, 2 armed, 3 offboard, 4 cable taut (measured), "
-                "5 CBF modified the command, 6 VMPC fell back to GeoPD, 7 VEKF running",
+                "5 CBF modified the command, 6 VMPC fell back to GeoPD, 7 VEKF running, 8 magnet commanded on",
             },
         },
     ),
@@ -122,6 +127,8 @@ TOPICS: dict[str, dict] = {
             "message": _string("why it ended so, if it did"),
         },
     ),
+    "/scene": foxglove_json.SCHEMAS[foxglove_json.SCENE_UPDATE],
+    "/tf": foxglove_json.SCHEMAS[foxglove_json.FRAME_TRANSFORMS],
     "/truth": _object(
         "skyhook.Truth",
         "The world's ground truth at one tick (from its truth log); never seen by the ground station in flight.",

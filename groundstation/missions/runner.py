@@ -22,11 +22,16 @@ import numpy as np
 
 from groundstation.missions import schema, steps
 from groundstation.missions.runlog import Outcome, RunLog, StepRecord
+from groundstation.scene.scene import mission_scene
 from groundstation.vehicle import Task
 from interfaces import wire
 
 ABORT_HOVER = 2.0  # s of hover before the abort lands the vehicles
 SAMPLE_EVERY = 4  # ticks (50 Hz)
+# The recording's scene (groundstation.scene): frames and moving entities every other sample (25 Hz: the scene
+# costs the loop ~0.2 ms a write, measured), everything — static geometry and trails included — every second, so a
+# reader that seeks finds it all.
+SCENE_EVERY, SCENE_FULL_EVERY = 2, 50  # samples
 
 
 class MissionRunner:
@@ -56,6 +61,9 @@ class MissionRunner:
         self._ticks = 0
         self.lost: dict[str, str] = {}  # vehicle → why: its link was lost in flight (its own failsafe flies it now)
         self._lost_reported = 0
+        self.scene = mission_scene(mission) if recorder is not None else None
+        self._samples = 0
+        self._given: dict = {}  # what the recording's scene was given (groundstation.scene.Scene.dynamic_update)
         if recorder is not None:
             gs.frame_listeners.append(self._record_frame)
 
@@ -228,6 +236,20 @@ class MissionRunner:
             log.payload_error.append(float(np.linalg.norm(gs.intake[ref[0]].position - ref[1]())))
         else:
             log.payload_error.append(math.nan)
+        if self.scene is not None:
+            self._record_scene()
+
+    def _record_scene(self) -> None:
+        now, scene = self.gs.now_us, self.scene
+        t_ns = now * 1000
+        full = self._samples % SCENE_FULL_EVERY == 0
+        if full:
+            self.recorder.write("/scene", now, scene.static_update(t_ns))
+        if full or self._samples % SCENE_EVERY == 0:
+            self.recorder.write("/tf", now, scene.transforms(t_ns))
+            update = scene.dynamic_update(t_ns, trails=full, given=None if full else self._given)
+            self.recorder.write("/scene", now, update)
+        self._samples += 1
 
     def _record_vehicle(self, v) -> None:
         now = self.gs.now_us
@@ -236,8 +258,10 @@ class MissionRunner:
         self.recorder.write("/gs/state", now, {
             "vehicle": v.name, "controller": r.controller, "cable_mode": r.cable_mode, "x_Q": r.x_Q, "v_Q": r.v_Q,
             "x_L": r.x_L, "q": r.q, "omega": r.omega, "F": F, "x_ref": r.x_ref, "error": r.error, "thrust": r.thrust,
-            "flags": r.flags,
+            "battery_v": r.battery_voltage, "battery_pct": r.battery_remaining, "flags": r.flags,
         })  # fmt: skip
+        if self.scene is not None:
+            self.scene.on_state(r)
         if v.command is not None:
             self.recorder.write("/gs/command", now, {"vehicle": v.name, "F": F, "heading": v.command.heading,
                                                      "thrust": v.thrust_sent})  # fmt: skip
@@ -248,8 +272,15 @@ class MissionRunner:
             for n, p, q in zip(frame.names, frame.positions, frame.quaternions, strict=True)
         ]
         self.recorder.write("/mocap", max(frame.stamp_us, 0), {"stamp_us": frame.stamp_us, "bodies": bodies})
+        if self.scene is not None:
+            self.scene.on_mocap(frame)
 
     def _record_step(self, rec: StepRecord) -> None:
+        step = {"t": self.gs.t, "index": rec.index, "kind": rec.kind, "label": rec.label, "outcome": rec.outcome,
+                "message": rec.message}  # fmt: skip
+        self.gs.bus.publish_step(wire.encode_event(step))
+        if self.scene is not None:
+            self.scene.on_step(step)
         if self.recorder is not None:
             self.recorder.write("/steps", self.gs.now_us, {"index": rec.index, "kind": rec.kind, "label": rec.label,
                                                           "outcome": rec.outcome, "message": rec.message})  # fmt: skip

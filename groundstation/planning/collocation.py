@@ -81,6 +81,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -602,13 +603,14 @@ def solve(
     weights: CostWeights | None = None,
     settings: SolverSettings | None = None,
     initial_guess: guesses.GuessFn | guesses.NodeGuess | PlanResult | None = None,
+    on_iteration: Callable[[int], None] | None = None,
 ) -> PlanResult:
     """Plan ``task`` for ``vehicle``. Never raises for a failed solve: check ``result.success`` / ``status``.
 
     ``initial_guess``: None (:func:`guesses.default_guess`: the straight line, or rest to rest between the
     waypoints), a guess function (e.g. an A* path through :func:`guesses.polyline_guess`), a :class:`NodeGuess`,
     or a previous :class:`PlanResult` to warm-start from (resampled if N differs; with the same NLP structure
-    IPOPT's multipliers are reused too).
+    IPOPT's multipliers are reused too). ``on_iteration(k)``: called after each IPOPT iteration (progress).
     """
     weights = weights or CostWeights()
     settings = settings or SolverSettings()
@@ -656,6 +658,8 @@ def solve(
         )
     ipopt.update(settings.ipopt_options)
     nlp.opti.solver("ipopt", {"print_time": False, "record_time": True, "expand": True}, ipopt)
+    if on_iteration is not None:
+        nlp.opti.callback(lambda k: on_iteration(int(k)))
 
     try:
         sol = nlp.opti.solve()

@@ -259,10 +259,10 @@ class PlanningProblem:
             return None if choice == "straight" else base
         return lambda task, vehicle, nodes, t_f: guess.slack_guess(base(task, vehicle, nodes, t_f), slack, vehicle)
 
-    def solve(self) -> PlanResult:
-        return collocation.solve(
-            self.task, self.vehicle, self.weights, settings=self.settings, initial_guess=self.initial_guess()
-        )
+    def solve(self, on_iteration=None) -> PlanResult:
+        """``on_iteration(k)``: called after each IPOPT iteration."""
+        return collocation.solve(self.task, self.vehicle, self.weights, settings=self.settings,
+                                 initial_guess=self.initial_guess(), on_iteration=on_iteration)  # fmt: skip
 
 
 def load(path: str | Path) -> PlanningProblem:

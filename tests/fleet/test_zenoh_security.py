@@ -96,6 +96,20 @@ def test_only_the_ground_station_may_put_its_keys_and_ask_for_faults(lab):
         observer.close()
 
 
+def test_a_mocap_bridge_may_put_mocap_frames_and_nothing_else(lab):
+    endpoint, creds, seen, asked, _world = lab
+    bridge = _client(endpoint, creds[Role.MOCAP_BRIDGE])
+    try:
+        time.sleep(0.5)
+        bridge.put(key(PREFIX, GS_STATE, "q1"), b"a bridge does not speak for the ground station")
+        refused = list(bridge.get(key(PREFIX, SIM_FAULT, "kill"), payload=b"{}", timeout=2.0))
+        bridge.put(key(PREFIX, MOCAP_FRAME), b"frame")
+        assert _drain(seen) == [key(PREFIX, MOCAP_FRAME)] and _drain(asked, 0.0) == []
+        assert not any(r.ok for r in refused)
+    finally:
+        bridge.close()
+
+
 def test_an_observer_and_the_ground_station_receive_what_the_world_publishes(lab):
     endpoint, creds, _seen, _asked, world = lab
     clients = {role: _client(endpoint, creds[role]) for role in (Role.OBSERVER, Role.GROUND_STATION)}

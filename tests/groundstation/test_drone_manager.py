@@ -4,16 +4,15 @@ ArduPilot profile's message sequence against a scripted peer."""
 from __future__ import annotations
 
 import socket
-import threading
 import time
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as mavlink
 
 from dynamics import so3
 from groundstation.links.drone_manager import DroneManager, LinkParams, Operation
 from groundstation.links.profiles import ARDUPILOT, PX4
+from tests.groundstation.ardupilot_peer import ScriptedArduPilot
 from tests.vehicle_fw.firmware_proc import free_udp_ports, launch
 
 
@@ -124,53 +123,6 @@ def test_malformed_packets_are_counted_and_ignored(firmware):
     evil.close()
     run(mgr, None, 0.3)
     assert mgr.malformed >= 1 and mgr.link_up(now_us())
-
-
-class ScriptedArduPilot(threading.Thread):
-    """A peer that answers as ArduCopter would: heartbeat (autopilot ARDUPILOTMEGA, mode from DO_SET_MODE),
-    PARAM_VALUE for GUID_OPTIONS (a float), COMMAND_ACK; it records what it was sent."""
-
-    def __init__(self, port: int, gs_port: int):
-        super().__init__(daemon=True)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", port))
-        self.sock.settimeout(0.02)
-        self.gs = ("127.0.0.1", gs_port)
-        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.mode = 0
-        self.guid_options = 0.0
-        self.received: list = []
-        self.stop = threading.Event()
-
-    def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.gs)
-
-    def run(self) -> None:
-        last_hb = 0.0
-        while not self.stop.is_set():
-            if time.monotonic() - last_hb > 0.2:
-                self.send(self.mav.heartbeat_encode(2, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, self.mode, 4))
-                last_hb = time.monotonic()
-            try:
-                data = self.sock.recv(4096)
-            except TimeoutError:
-                continue
-            for m in self.mav.parse_buffer(data) or []:
-                self.received.append(m)
-                kind = m.get_type()
-                if kind in ("PARAM_REQUEST_READ", "PARAM_SET"):
-                    if kind == "PARAM_SET":
-                        self.guid_options = m.param_value
-                    self.send(self.mav.param_value_encode(b"GUID_OPTIONS", self.guid_options, 9, 1, 0))
-                elif kind == "COMMAND_LONG":
-                    if m.command == mavlink.MAV_CMD_DO_SET_MODE:
-                        self.mode = int(m.param2)
-                    self.send(self.mav.command_ack_encode(m.command, 0))
-
-    def close(self) -> None:
-        self.stop.set()
-        self.join(2)
-        self.sock.close()
 
 
 def test_the_ardupilot_profile_sets_thrust_as_thrust_and_flies_in_guided_nogps():

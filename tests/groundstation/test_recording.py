@@ -45,7 +45,7 @@ def _state(vehicle: str, thrust: float) -> dict:
     return {
         "vehicle": vehicle, "controller": "geopd", "cable_mode": "taut", "x_Q": v, "v_Q": v, "x_L": v,
         "q": np.array([0.0, 0.0, -1.0]), "omega": v, "F": v, "x_ref": v, "error": np.array([np.nan, 0.0, 0.0]),
-        "thrust": thrust, "flags": 0b1011,
+        "thrust": thrust, "battery_v": 12.4, "battery_pct": float("nan"), "flags": 0b1011,
     }  # fmt: skip
 
 

@@ -35,7 +35,8 @@ def _truth() -> wire.Truth:
 def _state() -> wire.VehicleState:
     rng = np.random.default_rng(0)
     vecs = [rng.normal(size=3) for _ in range(9)]
-    return wire.VehicleState("q3", 12, 60_000, wire.FLAG_LINK | wire.FLAG_TAUT, "geopd", "settling", *vecs, 0.42)
+    flags = wire.FLAG_LINK | wire.FLAG_TAUT | wire.FLAG_MAGNET
+    return wire.VehicleState("q3", 12, 60_000, flags, "geopd", "settling", *vecs, 0.42, 15.9, 87.0)
 
 
 def test_a_mocap_frame_round_trips_with_its_integer_microsecond_stamp():
@@ -87,7 +88,15 @@ def test_a_ground_station_state_round_trips():
         "q3", 12, 60_000, s.flags, "geopd", "settling",
     )  # fmt: skip
     np.testing.assert_array_equal(got.F, s.F)
-    assert got.thrust == 0.42
+    assert (got.thrust, got.battery_voltage, got.battery_remaining) == (0.42, 15.9, 87.0)
+    assert got.flags & wire.FLAG_MAGNET
+
+
+def test_a_battery_not_reported_travels_as_nan():
+    s = _state()
+    s.battery_voltage = s.battery_remaining = float("nan")
+    got = wire.decode_state(wire.encode_state(s))
+    assert np.isnan(got.battery_voltage) and np.isnan(got.battery_remaining)
 
 
 def test_an_event_round_trips_and_a_non_object_is_refused():

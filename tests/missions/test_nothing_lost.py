@@ -46,7 +46,8 @@ def test_a_ground_station_killed_during_the_place_step_ends_in_the_failsafe_with
     z = truth.positions["q1"][:, 2]
     t = truth.time_us * 1e-6
     assert z[np.searchsorted(t, cut["t_s"])] > 0.3
-    assert z[-1] < 0.1 and t[-1] > cut["t_s"] + 2.0
+    # down: on its legs (z ≈ 0.03–0.09 m seen) or resting on the 10 cm cube it still holds (0.10 m seen)
+    assert z[-1] < 0.2 and t[-1] > cut["t_s"] + 2.0
 
 
 def _fly_and_kill(tmp_path, mission: str, when: str, pattern: str, after: float = 0.0):

@@ -1,0 +1,7 @@
+"""Bridges from real motion-capture systems to the lab's ``mocap/frame`` (docs/mocap-bridges.md).
+
+``bridge`` is the core (source samples in, mocap frames and statistics out, no I/O); ``qualisys`` (QTM's real-time
+server, over qtm-rt) and ``motioncapture_source`` (Vicon, OptiTrack, VRPN and a mock, over IMRCLab's motioncapture)
+are the edges; ``publisher`` puts the frames on zenoh, ``status`` prints and writes the figures, ``cli`` is
+``groundstation mocap``.
+"""

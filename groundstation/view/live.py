@@ -1,0 +1,91 @@
+"""The live view: a lab's zenoh keys — ``mocap/frame``, ``gs/state/*``, ``gs/step`` and, simulated, ``sim/truth`` —
+fed into a :class:`~groundstation.scene.scene.Scene` as they arrive, and the scene drawn in the browser at a fixed
+rate (50 Hz by default; trails and the side panel at 5 Hz).
+
+It only listens: it puts nothing and takes no part in lockstep, so a lockstep run neither waits for it nor knows it
+is there (with ``--secure``, it connects as the ``observer`` user, which may only read). A malformed sample is
+counted and dropped. What it costs the run it watches is the CPU its process takes on a shared machine
+(docs/view.md gives the figures).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import zenoh
+
+from groundstation.scene.scene import Scene
+from groundstation.view.render import ViserRenderer, panel_markdown
+from interfaces import wire
+from interfaces.zenoh_session import GS_STATE, GS_STEP, MOCAP_FRAME, SIM_TRUTH, key, session_config
+
+PANEL_EVERY = 10  # frames: the side panel and the trails at a tenth of the frame rate
+
+
+class LiveFeed:
+    """The lab's keys into ``scene``, under ``lock`` (zenoh delivers on its own threads)."""
+
+    def __init__(self, scene: Scene, endpoint: str, prefix: str, security=None):
+        self.scene = scene
+        self.lock = threading.Lock()
+        self.malformed = 0
+        self.received = 0
+        self.session = zenoh.open(session_config(connect=[endpoint], security=security, prefix=prefix))
+        handlers = [
+            (key(prefix, MOCAP_FRAME), wire.decode_mocap, scene.on_mocap),
+            (key(prefix, GS_STATE, "*"), wire.decode_state, scene.on_state),
+            (key(prefix, SIM_TRUTH), wire.decode_truth, scene.on_truth),
+            (key(prefix, GS_STEP), wire.decode_event, scene.on_step),
+        ]
+        self._subs = [self.session.declare_subscriber(k, self._handler(decode, feed)) for k, decode, feed in handlers]
+
+    def _handler(self, decode, feed):
+        def on_sample(sample) -> None:
+            try:
+                value = decode(bytes(sample.payload))
+            except wire.WireError:
+                self.malformed += 1
+                return
+            with self.lock:
+                feed(value)
+                self.received += 1
+
+        return on_sample
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+        self.session.close()
+
+
+def serve(server, feed: LiveFeed, static: dict | None = None, rate: float = 50.0,
+          stop: threading.Event | None = None) -> None:  # fmt: skip
+    """Draw ``feed``'s scene on ``server`` (a viser.ViserServer) at ``rate`` [Hz] until ``stop`` is set. ``static``:
+    the scene's static SceneUpdate as the ground station made it (its Δ and plans), else the lab's own."""
+    stop = stop or threading.Event()
+    renderer = ViserRenderer(server)
+    scene = feed.scene
+    with feed.lock:
+        renderer.update(static if static is not None else scene.static_update(0))
+    panel = server.gui.add_markdown("waiting for the lab …")
+    period, frame, given = 1.0 / rate, 0, {}
+    next_at = time.monotonic()
+    while not stop.is_set():
+        slow = frame % PANEL_EVERY == 0
+        with feed.lock:
+            t_ns = scene.time_us * 1000
+            transforms = scene.transforms(t_ns)
+            update = scene.dynamic_update(t_ns, trails=slow, given=given)
+            text = panel_markdown(scene.panel()) if slow else None
+        renderer.transforms(transforms)
+        renderer.update(update)
+        if text is not None:
+            panel.content = text
+        frame += 1
+        next_at += period
+        delay = next_at - time.monotonic()
+        if delay > 0:
+            stop.wait(delay)
+        else:
+            next_at = time.monotonic()  # fell behind: drop the frames rather than catch up

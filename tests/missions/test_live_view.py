@@ -1,0 +1,158 @@
+"""The live 3D view in a real browser: `fleet run --view` serves the page of a simulated run, Debian's Chromium (driven
+headless by Playwright, no browser download) draws it; the scene holds a node per vehicle, cable and payload, and
+they move; after the run, `fleet view RUN --replay` replays its recording.
+
+The scene is read from the page itself: viser's client exposes its scene tree (``window.__viserSceneTree``) and the
+node poses (``window.__viserMutable.nodePoseData``) for browser tests."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib import image
+from playwright.sync_api import sync_playwright
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+# WebGL without a GPU: SwiftShader, which headless Chromium no longer picks by itself.
+CHROMIUM_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist"]
+NODES = ["/frames/q1/vehicle/q1", "/world/cable/q1", "/frames/q1_gripper/gripper/q1", "/frames/cube/payload/cube"]
+
+
+def fleet(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "fleet.cli", *args], cwd=ROOT, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, **kw)  # fmt: skip
+
+
+def scene_names(page) -> list[str]:
+    return page.evaluate("() => window.__viserSceneTree ? Object.keys(window.__viserSceneTree.getState()) : []")
+
+
+def node_position(page, name: str):
+    p = page.evaluate(f"() => window.__viserMutable?.nodePoseData?.[{json.dumps(name)}]?.position ?? null")
+    return None if p is None else np.array(p, dtype=float)
+
+
+def wait_for(what: str, check, timeout: float, proc: subprocess.Popen | None = None):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        got = check()
+        if got is not None and got is not False:
+            return got
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"{what}: the run ended (exit {proc.returncode}) before it happened")
+        time.sleep(0.2)
+    pytest.fail(f"{what}: not within {timeout:g} s")
+
+
+def panel_says(page, *words: str) -> bool:
+    """The side panel's markdown, as the page's text, holds every one of ``words``."""
+    text = page.inner_text("body")
+    return all(w in text for w in words)
+
+
+def differ(a: Path, b: Path) -> float:
+    """Fraction of pixels that changed between two screenshots."""
+    x, y = image.imread(a), image.imread(b)
+    return float(np.mean(np.any(np.abs(x - y) > 0.02, axis=-1)))
+
+
+def recorded_frame(recording: Path, body: str, t: float) -> np.ndarray:
+    """Where the recording's /tf places ``body`` at ``t`` s after its first message (the last frame at or before)."""
+    from mcap.reader import make_reader
+
+    start, found = None, None
+    with recording.open("rb") as f:
+        for _schema, _channel, message in make_reader(f).iter_messages(topics=["/scene", "/tf", "/gs/state", "/steps"]):
+            start = message.log_time if start is None else start
+            if message.log_time - start > t * 1e9:
+                break
+            if _channel.topic == "/tf":
+                for tf in json.loads(message.data)["transforms"]:
+                    if tf["child_frame_id"] == body:
+                        found = np.array([tf["translation"][k] for k in "xyz"])
+    return found
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """`fleet run missions/single_grasp.yaml --view --clock realtime`, running: (process, run directory, address)."""
+    root = tmp_path_factory.mktemp("runs")
+    # In real time, so that the browser (Chromium drawing WebGL in software) watches the flight, not its end.
+    proc = fleet("--runs-root", str(root), "run", "missions/single_grasp.yaml", "--view", "--json", "--clock",
+                 "realtime", stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    url = run_dir = None
+    for line in proc.stdout:
+        if line.startswith("{"):
+            event = json.loads(line)
+            if event.get("event") == "view":
+                url = event["url"]
+                break
+    assert url, "fleet run --view printed no view address"
+    run_dir = next(root.iterdir())
+    # Read the rest of its output as it comes, so that a full pipe never blocks the run.
+    threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
+    yield proc, run_dir, url
+    if proc.poll() is None:
+        proc.terminate()
+        proc.wait(timeout=60)
+
+
+def test_the_live_view_draws_each_vehicle_cable_gripper_and_payload_and_they_move(flown, browser):
+    proc, run_dir, url = flown
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    page.goto(url)
+    wait_for("the scene's nodes", lambda: set(NODES) <= set(scene_names(page)), 90, proc)
+    start = wait_for("q1's frame placed", lambda: node_position(page, "/frames/q1"), 30, proc)
+    page.wait_for_timeout(500)
+    page.screenshot(path=run_dir / "view-1.png")
+    # The vehicle takes off: its frame in the browser rises by more than 0.5 m.
+    wait_for("q1 rising in the browser", lambda: node_position(page, "/frames/q1")[2] > start[2] + 0.5, 120, proc)
+    page.screenshot(path=run_dir / "view.png")
+    assert differ(run_dir / "view-1.png", run_dir / "view.png") > 0.001  # measured: ~0.01 as q1 climbs
+    # The side panel: the ground station's state (gs/state, routed to the view by the world) and the step.
+    wait_for("the panel: a step and q1 armed", lambda: panel_says(page, "step ", "q1", "yes") or None, 20, proc)
+    page.close()
+
+
+def test_the_finished_run_replays_from_its_recording_and_the_vehicle_climbs_as_it_plays(flown, browser):
+    proc, run_dir, _url = flown
+    assert proc.wait(timeout=300) == 0, "single_grasp did not succeed"
+    view = fleet("view", str(run_dir), "--replay", "--port", "8197", stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        line = view.stdout.readline()
+        assert "replay of" in line, line
+        page = browser.new_page(viewport={"width": 1000, "height": 700})
+        page.goto("http://127.0.0.1:8197/")
+        wait_for("the replayed scene", lambda: set(NODES) <= set(scene_names(page)), 60, view)
+        # Playing from t = 0: q1 starts on the ground and climbs with the takeoff.
+        z0 = wait_for("q1 placed", lambda: node_position(page, "/frames/q1"), 30, view)[2]
+        wait_for("q1 replayed rising", lambda: node_position(page, "/frames/q1")[2] > z0 + 0.5, 60, view)
+        page.screenshot(path=run_dir / "replay.png")
+        # Paused and sought to 20 s by the slider's number field: q1 is where the recording has it then.
+        page.get_by_role("button", name="pause").click()
+        field = page.locator("input[type=text]").nth(0)  # the slider's number field (then the speed)
+        field.fill("20")
+        field.press("Enter")
+        want = recorded_frame(run_dir / "recording.mcap", "q1", 20.0)
+        wait_for("q1 where the recording has it at 20 s",
+                 lambda: np.linalg.norm(node_position(page, "/frames/q1") - want) < 0.05, 20, view)  # fmt: skip
+        page.close()
+    finally:
+        view.terminate()
+        view.wait(timeout=10)
