@@ -5,8 +5,8 @@
    entities for a reader that keeps what it was given (what the live view sends at 50 Hz and the recording at
    25 Hz), the same with trails, and each as the JSON the recording writes.
 2. ``--runs N``: the real-time factor of N lockstep `fleet run`s of MISSION (default two_drone_plank) without and
-   with ``--view`` and a headless Chromium (Playwright) watching the page, alternated; the slowdown is the ratio of
-   the medians. The live view must not slow a lockstep run by more than 5 %.
+   with ``--view`` and a headless Chromium (Playwright) watching the page (``--no-browser``: nobody watching),
+   alternated; the slowdown is the ratio of the medians. The live view must not slow a lockstep run by more than 5 %.
 
 Run: `.venv/bin/python benchmarks/bench_view.py [--runs 3] [--mission missions/two_drone_plank.yaml]`.
 """
@@ -66,9 +66,9 @@ def scene_costs() -> None:
     print("bytes per message: " + ", ".join(f"{k} {len(json.dumps(v))}" for k, v in sizes.items()))
 
 
-def _fly(mission: str, root: Path, view: bool) -> float:
-    """One lockstep `fleet run`; with ``view``, a headless Chromium on the live page throughout. Its real-time
-    factor (simulated / wall time of the mission, summary.json)."""
+def _fly(mission: str, root: Path, view: bool, browser: bool = True) -> float:
+    """One lockstep `fleet run`; with ``view``, the live view beside it and, with ``browser``, a headless Chromium on
+    its page throughout. Its real-time factor (simulated / wall time of the mission, summary.json)."""
     argv = [sys.executable, "-m", "fleet.cli", "--runs-root", str(root), "run", mission, "--json"]
     if view:
         argv.append("--view")
@@ -80,7 +80,7 @@ def _fly(mission: str, root: Path, view: bool) -> float:
         if not line.startswith("{"):
             continue
         event = json.loads(line)
-        if event.get("event") == "view":
+        if event.get("event") == "view" and browser:
             threading.Thread(target=_watch, args=(event["url"], browser_done), daemon=True).start()
         if event.get("event") == "summary":
             summary = event
@@ -104,26 +104,27 @@ def _watch(url: str, done: threading.Event) -> None:
         browser.close()
 
 
-def view_slowdown(mission: str, runs: int) -> None:
+def view_slowdown(mission: str, runs: int, browser: bool) -> None:
+    what = "the live view and a headless Chromium on its page" if browser else "the live view (no browser)"
     with tempfile.TemporaryDirectory() as tmp:
         plain, viewed = [], []
         for k in range(runs):
             plain.append(_fly(mission, Path(tmp) / f"plain{k}", False))
-            viewed.append(_fly(mission, Path(tmp) / f"view{k}", True))
-            print(f"  run {k + 1}: {plain[-1]:.2f}× real time without the view, {viewed[-1]:.2f}× with it")
+            viewed.append(_fly(mission, Path(tmp) / f"view{k}", True, browser))
+            print(f"  run {k + 1}: {plain[-1]:.2f}× real time without, {viewed[-1]:.2f}× with {what}")
     a, b = float(np.median(plain)), float(np.median(viewed))
-    print(f"{mission}: median {a:.2f}× without, {b:.2f}× with the live view and a browser: {100 * (1 - b / a):+.1f} % "
-          f"slower")  # fmt: skip
+    print(f"{mission}: median {a:.2f}× without, {b:.2f}× with {what}: {100 * (1 - b / a):+.1f} % slower")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=0, help="lockstep runs without and with the view (default: none)")
     ap.add_argument("--mission", default="missions/two_drone_plank.yaml")
+    ap.add_argument("--no-browser", action="store_true", help="the view alone, nobody watching its page")
     args = ap.parse_args()
     scene_costs()
     if args.runs:
-        view_slowdown(args.mission, args.runs)
+        view_slowdown(args.mission, args.runs, not args.no_browser)
 
 
 if __name__ == "__main__":

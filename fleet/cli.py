@@ -426,7 +426,7 @@ def cmd_view(args) -> int:
         print(f"fleet view: {exc}", file=sys.stderr)
         return EXIT_INVALID
     mode = "live" if args.live else "replay" if args.replay else None
-    return view.view(run, args.host, args.port, mode, args.rate, args.foxglove)
+    return view.view(run, args.host, args.port, mode, args.rate, args.foxglove, truth=args.truth)
 
 
 def cmd_faults(args) -> int:
@@ -607,6 +607,8 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--rate", type=float, default=50.0, help="live frames per second (default 50)")
     vw.add_argument("--foxglove", action="store_true", help="also serve the live scene to Foxglove over its "
                     "WebSocket protocol (foxglove-sdk), port 8765 + the run's offset")  # fmt: skip
+    vw.add_argument("--truth", action="store_true", help="live: colour cables and magnets by the simulated "
+                    "world's truth, not the ground station's view (the world sends it every tick)")  # fmt: skip
     vw.set_defaults(func=cmd_view)
 
     fc = sub.add_parser("faults", help="fly a mission once per fault of the catalogue, injected mid-carry, and "

@@ -136,13 +136,13 @@ def run_mission(
             flight.append(_GroundStation(cmd, run_dir, quiet))
             run.write_pids(groundstation=flight[0].proc.pid)
 
-        if not supervisor.start_and_wait(60.0, world_up=False, on_started=start_ground_station):
-            return EXIT_INFRA, run_dir
-        if view:
+        if view:  # started first: its imports (~1.5 s of CPU) overlap the lab's start, not the flight
             from fleet import view as live_view
 
             viewer, url = live_view.spawn(run_dir)
             emit({"event": "view", "url": url, "text": f"fleet run: live view at {url}"})
+        if not supervisor.start_and_wait(60.0, world_up=False, on_started=start_ground_station):
+            return EXIT_INFRA, run_dir
         return _fly(flight[0], run, stop, emit, mission, run_dir), run_dir
     finally:
         if viewer is not None:

@@ -14,6 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 DEFAULT_ROOT = Path("runs")
+# What makes a directory a run: a fleet's (fleet up / fleet run) or a ground station's flight (groundstation run,
+# which a real lab's flight is: its lab.json, recording and summary, no fleet).
+RUN_FILES = ("pids.json", "fleet.json", "lab.json")
 
 
 def pid_alive(pid: int | None) -> bool:
@@ -92,12 +95,12 @@ class RunInfo:
 def all_runs(root: Path = DEFAULT_ROOT) -> list[RunInfo]:
     if not root.is_dir():
         return []
-    return [RunInfo(p) for p in sorted(root.iterdir()) if (p / "pids.json").exists() or (p / "fleet.json").exists()]
+    return [RunInfo(p) for p in sorted(root.iterdir()) if any((p / f).exists() for f in RUN_FILES)]
 
 
 def find(selector: str | None, root: Path = DEFAULT_ROOT, alive_only: bool = False) -> RunInfo:
     """A run by path, by directory name or unique prefix/suffix of it, or (None) the newest one."""
-    if selector and Path(selector).is_dir() and (Path(selector) / "fleet.json").exists():
+    if selector and Path(selector).is_dir() and any((Path(selector) / f).exists() for f in RUN_FILES):
         return RunInfo(Path(selector))
     runs = [r for r in all_runs(root) if not alive_only or r.alive()]
     if not runs:

@@ -59,9 +59,10 @@ def start_server(host: str, port: int, lab: Lab):
 
 
 def view(run: RunInfo, host: str = "127.0.0.1", port: int | None = None, mode: str | None = None, rate: float = 50.0,
-         foxglove: bool = False, say=None, stop: threading.Event | None = None) -> int:  # fmt: skip
+         foxglove: bool = False, say=None, stop: threading.Event | None = None,
+         truth: bool = False) -> int:  # fmt: skip
     """Serve the view of ``run`` until ``stop`` (or the run ends, live); the exit code. ``mode``: "live", "replay"
-    or None (live while the run is alive)."""
+    or None (live while the run is alive); ``truth``: live, colour cables and magnets by the world's truth."""
     from groundstation.scene.scene import Scene
 
     say = say or (lambda text: print(text, flush=True))  # a parent reading our output sees each line as it is said
@@ -82,11 +83,11 @@ def view(run: RunInfo, host: str = "127.0.0.1", port: int | None = None, mode: s
 
         scene = Scene(lab)
         static_file = run.path / "scene.json"
-        feed = live_view.LiveFeed(scene, lab.zenoh.endpoint, lab.zenoh.prefix, observer_security(run, lab))
+        feed = live_view.LiveFeed(scene, lab.zenoh.endpoint, lab.zenoh.prefix, observer_security(run, lab), truth)
         server = start_server(host, port, lab)
         say(f"fleet view: live view of {run.name} at http://{host}:{port}/ (Ctrl-C stops it)")
-        watcher = threading.Thread(target=_stop_when_gone, args=(run, stop), daemon=True)
-        watcher.start()
+        if run.supervisor is not None:  # a simulated run; a real lab's flight (groundstation run) has no launcher
+            threading.Thread(target=_stop_when_gone, args=(run, stop), daemon=True).start()
         relay = _foxglove_relay(scene, feed, host, offset, stop, say) if foxglove else None
         try:
             static = json.loads(static_file.read_text()) if static_file.exists() else None

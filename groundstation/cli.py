@@ -2,11 +2,15 @@
 
     groundstation run MISSION.yaml [--fleet FLEET] [--run-dir DIR] [--json]
     groundstation plan PROBLEM.yaml [-o plan.json] [--plot plan.png]
+    groundstation check LAB_OR_MISSION [--fleet FLEET] [--json]       the preflight (docs/preflight.md)
+    groundstation mocap qualisys|motioncapture LAB.yaml …              a real mocap system on mocap/frame
 
 flies the mission against vehicles that are already running — a ``fleet up`` fleet (pass its run's
 ``fleet.json``) or real drones with a mocap bridge (pass the lab's fleet file; default: the mission's own fleet).
 ``fleet run`` starts a simulated fleet and then this command. ``plan`` solves a chapter-5 planning problem into a
-plan file that a mission's ``track`` step follows (``path: {planned: plan.json}``). Exit codes: 0 the mission
+plan file that a mission's ``track`` step follows (``path: {planned: plan.json}``), showing IPOPT's iterations as
+it goes. ``check`` checks a real (or simulated) lab before a flight; ``mocap`` bridges a real motion-capture system
+(docs/mocap-bridges.md). Exit codes: 0 the mission
 succeeded (the plan solved), 1 it failed or was aborted (IPOPT found no plan), 2 invalid input (nothing was started),
 3 infrastructure failure (no link, no mocap, a dead process).
 """

@@ -25,20 +25,29 @@ LAB_TESTS = (
     "tests/groundstation/test_preflight.py",
     "tests/planning/test_problem_file.py",
 )
-# Tests that start processes on ports of their own (free ones, never the lab's): `e2e`, but free to run beside the
-# lab tests on the other worker.
-OWN_PORT_TESTS = ("tests/vehicle_fw/test_signing.py",)
+# Tests that start processes on ports of their own (free ones, never the lab's), or fly the lab in one process (no
+# socket, fleet.in_process): `e2e`, but free to run beside the lab tests on the other worker — which would otherwise
+# sit idle once the unit tests are done.
+OWN_PORT_TESTS = (
+    "tests/vehicle_fw/test_signing.py",
+    "tests/fleet/test_aggressive_climb.py",
+    "tests/fleet/test_in_process.py",
+    "tests/missions/test_fidelity.py",
+    "tests/missions/test_campaign.py",  # its trials fly in process; Ray picks free ports of its own
+    "tests/groundstation/test_closed_loop.py::test_the_cbf_keeps",
+    "tests/groundstation/test_closed_loop.py::test_two_drones_carry_the_plank_with_the_centralized",
+)
 
 
 def pytest_collection_modifyitems(config, items):
     import pytest
 
     for item in items:
-        if item.nodeid.startswith(LAB_TESTS):
+        if item.nodeid.startswith(OWN_PORT_TESTS):
+            item.add_marker(pytest.mark.e2e)
+        elif item.nodeid.startswith(LAB_TESTS):
             item.add_marker(pytest.mark.e2e)
             item.add_marker(pytest.mark.xdist_group("lab"))
-        elif item.nodeid.startswith(OWN_PORT_TESTS):
-            item.add_marker(pytest.mark.e2e)
 
 
 def pytest_sessionstart(session):

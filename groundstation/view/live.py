@@ -1,11 +1,11 @@
-"""The live view: a lab's zenoh keys — ``mocap/frame``, ``gs/state/*``, ``gs/step`` and, simulated, ``sim/truth`` —
-fed into a :class:`~groundstation.scene.scene.Scene` as they arrive, and the scene drawn in the browser at a fixed
-rate (50 Hz by default; trails and the side panel at 5 Hz).
+"""The live view: a lab's zenoh keys — ``mocap/frame``, ``gs/state/*``, ``gs/step`` and, if asked, a simulated
+world's ``sim/truth`` — fed into a :class:`~groundstation.scene.scene.Scene` at a fixed rate (50 Hz by default), and
+the scene drawn in the browser at that rate (trails and the side panel at 5 Hz) while a page is open.
 
 It only listens: it puts nothing and takes no part in lockstep, so a lockstep run neither waits for it nor knows it
 is there (with ``--secure``, it connects as the ``observer`` user, which may only read). A malformed sample is
-counted and dropped. What it costs the run it watches is the CPU its process takes on a shared machine
-(docs/view.md gives the figures).
+counted and dropped. What it costs the run it watches is the CPU its process takes on a shared machine and what the
+world's router sends it (docs/view.md gives the figures).
 """
 
 from __future__ import annotations
@@ -24,37 +24,48 @@ PANEL_EVERY = 10  # frames: the side panel and the trails at a tenth of the fram
 
 
 class LiveFeed:
-    """The lab's keys into ``scene``, under ``lock`` (zenoh delivers on its own threads)."""
+    """The lab's keys into ``scene``. Each key's samples wait in a bounded ring on zenoh's side (no Python runs per
+    sample: the world puts truth every tick); :meth:`poll` takes what arrived and feeds the scene, under ``lock``
+    (the Foxglove relay reads the scene from another thread). Truth and the ground-station states keep only their
+    newest samples (a view needs no more); mocap frames and steps keep the last RING of them."""
 
-    def __init__(self, scene: Scene, endpoint: str, prefix: str, security=None):
+    RING = 64  # samples a key keeps between polls: a tenth of a second of a lockstep run's mocap at 5× real time
+
+    def __init__(self, scene: Scene, endpoint: str, prefix: str, security=None, truth: bool = False):
+        """``truth``: also the simulated world's ``sim/truth`` (cable tension and magnets as the physics has them);
+        off by default: the world then routes every tick's truth to the view too, which cost a lockstep run ~5 %
+        (benchmarks/bench_view.py), and the ground station's own view is what the recording shows."""
         self.scene = scene
         self.lock = threading.Lock()
         self.malformed = 0
         self.received = 0
         self.session = zenoh.open(session_config(connect=[endpoint], security=security, prefix=prefix))
-        handlers = [
-            (key(prefix, MOCAP_FRAME), wire.decode_mocap, scene.on_mocap),
-            (key(prefix, GS_STATE, "*"), wire.decode_state, scene.on_state),
-            (key(prefix, SIM_TRUTH), wire.decode_truth, scene.on_truth),
-            (key(prefix, GS_STEP), wire.decode_event, scene.on_step),
+        keys = [
+            (key(prefix, MOCAP_FRAME), wire.decode_mocap, scene.on_mocap, self.RING),
+            (key(prefix, GS_STATE, "*"), wire.decode_state, scene.on_state, self.RING),
+            (key(prefix, GS_STEP), wire.decode_event, scene.on_step, self.RING),
         ]
-        self._subs = [self.session.declare_subscriber(k, self._handler(decode, feed)) for k, decode, feed in handlers]
+        if truth:
+            keys.append((key(prefix, SIM_TRUTH), wire.decode_truth, scene.on_truth, 1))
+        self._subs = [(self.session.declare_subscriber(k, zenoh.handlers.RingChannel(n)), decode, feed)
+                      for k, decode, feed, n in keys]  # fmt: skip
 
-    def _handler(self, decode, feed):
-        def on_sample(sample) -> None:
-            try:
-                value = decode(bytes(sample.payload))
-            except wire.WireError:
-                self.malformed += 1
-                return
-            with self.lock:
-                feed(value)
-                self.received += 1
-
-        return on_sample
+    def poll(self) -> int:
+        """Feed the scene what arrived since the last poll; how many samples."""
+        n = 0
+        with self.lock:
+            for sub, decode, feed in self._subs:
+                while (sample := sub.try_recv()) is not None:
+                    n += 1
+                    try:
+                        feed(decode(bytes(sample.payload)))
+                    except wire.WireError:
+                        self.malformed += 1
+        self.received += n
+        return n
 
     def close(self) -> None:
-        for sub in self._subs:
+        for sub, _decode, _feed in self._subs:
             sub.undeclare()
         self.session.close()
 
@@ -72,17 +83,22 @@ def serve(server, feed: LiveFeed, static: dict | None = None, rate: float = 50.0
     period, frame, given = 1.0 / rate, 0, {}
     next_at = time.monotonic()
     while not stop.is_set():
-        slow = frame % PANEL_EVERY == 0
-        with feed.lock:
-            t_ns = scene.time_us * 1000
-            transforms = scene.transforms(t_ns)
-            update = scene.dynamic_update(t_ns, trails=slow, given=given)
-            text = panel_markdown(scene.panel()) if slow else None
-        renderer.transforms(transforms)
-        renderer.update(update)
-        if text is not None:
-            panel.content = text
-        frame += 1
+        feed.poll()
+        # Nobody watching: keep the scene current, draw nothing (a page that connects gets the next frame whole).
+        if server.get_clients():
+            slow = frame % PANEL_EVERY == 0
+            with feed.lock:
+                t_ns = scene.time_us * 1000
+                transforms = scene.transforms(t_ns)
+                update = scene.dynamic_update(t_ns, trails=slow, given=given)
+                text = panel_markdown(scene.panel()) if slow else None
+            renderer.transforms(transforms)
+            renderer.update(update)
+            if text is not None:
+                panel.content = text
+            frame += 1
+        else:
+            given.clear()
         next_at += period
         delay = next_at - time.monotonic()
         if delay > 0:

@@ -64,15 +64,19 @@ class ViserRenderer:
         self.scene = server.scene
         self.frames: dict[str, object] = {}  # body → viser frame handle
         self.entities: dict[str, tuple[tuple, list]] = {}  # entity id → (shape, handles)
+        self._poses: dict[str, tuple] = {}  # body → the pose its frame was last given
 
     # --- messages ---------------------------------------------------------------------------------------------
     def transforms(self, message: dict) -> None:
         """A ``foxglove.FrameTransforms``: move each body's frame."""
         for tf in message["transforms"]:
-            frame = self._frame(tf["child_frame_id"])
             t, r = tf["translation"], tf["rotation"]
-            frame.position = (t["x"], t["y"], t["z"])
-            frame.wxyz = (r["w"], r["x"], r["y"], r["z"])
+            pose = (t["x"], t["y"], t["z"], r["w"], r["x"], r["y"], r["z"])
+            if self._poses.get(tf["child_frame_id"]) == pose:  # a body at rest: nothing to send
+                continue
+            self._poses[tf["child_frame_id"]] = pose
+            frame = self._frame(tf["child_frame_id"])
+            frame.position, frame.wxyz = pose[:3], pose[3:]
 
     def update(self, message: dict) -> None:
         """A ``foxglove.SceneUpdate``: deletions first, then each entity added, replaced or updated."""

@@ -14,6 +14,7 @@ import threading
 import time
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from matplotlib import image
@@ -128,6 +129,28 @@ def test_the_live_view_draws_each_vehicle_cable_gripper_and_payload_and_they_mov
     # The side panel: the ground station's state (gs/state, routed to the view by the world) and the step.
     wait_for("the panel: a step and q1 armed", lambda: panel_says(page, "step ", "q1", "yes") or None, 20, proc)
     page.close()
+
+
+def test_the_recording_carries_foxglove_scene_channels_valid_by_the_schemas_the_file_itself_holds(flown):
+    proc, run_dir, _url = flown
+    assert proc.wait(timeout=300) == 0, "single_grasp did not succeed"
+    from mcap.reader import make_reader
+
+    counts, ids, frames = {"/scene": 0, "/tf": 0}, set(), set()
+    with (run_dir / "recording.mcap").open("rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(topics=list(counts)):
+            assert (schema.name, schema.encoding, channel.message_encoding) == (
+                {"/scene": "foxglove.SceneUpdate", "/tf": "foxglove.FrameTransforms"}[channel.topic], "jsonschema",
+                "json")  # fmt: skip
+            msg = json.loads(message.data)
+            jsonschema.validate(msg, json.loads(schema.data))
+            counts[channel.topic] += 1
+            ids |= {e["id"] for e in msg.get("entities", [])}
+            frames |= {t["child_frame_id"] for t in msg.get("transforms", [])}
+    # 25 Hz over the 42 s flight: ~1000 of each
+    assert counts["/tf"] > 800 and counts["/scene"] > 800, counts
+    assert {"vehicle/q1", "cable/q1", "gripper/q1", "payload/cube", "ground", "trail/q1"} <= ids
+    assert frames == {"q1", "q1_gripper", "cube"}
 
 
 def test_the_finished_run_replays_from_its_recording_and_the_vehicle_climbs_as_it_plays(flown, browser):
