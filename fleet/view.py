@@ -90,8 +90,7 @@ def view(run: RunInfo, host: str = "127.0.0.1", port: int | None = None, mode: s
             threading.Thread(target=_stop_when_gone, args=(run, stop), daemon=True).start()
         relay = _foxglove_relay(scene, feed, host, offset, stop, say) if foxglove else None
         try:
-            static = json.loads(static_file.read_text()) if static_file.exists() else None
-            live_view.serve(server, feed, static, rate, stop)
+            live_view.serve(server, feed, lambda: _static(static_file), rate, stop)
         finally:
             if relay is not None:
                 relay.join(timeout=2.0)
@@ -108,6 +107,14 @@ def view(run: RunInfo, host: str = "127.0.0.1", port: int | None = None, mode: s
     finally:
         server.stop()
     return 0
+
+
+def _static(path: Path) -> dict | None:
+    """The ground station's static scene (groundstation/cli.py writes it when its mission starts), if it is there."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):  # not yet written, or being written
+        return None
 
 
 def _stop_when_gone(run: RunInfo, stop: threading.Event) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import zenoh
 
@@ -21,6 +22,7 @@ from interfaces import wire
 from interfaces.zenoh_session import GS_STATE, GS_STEP, MOCAP_FRAME, SIM_TRUTH, key, session_config
 
 PANEL_EVERY = 10  # frames: the side panel and the trails at a tenth of the frame rate
+STATIC_EVERY = 50  # loops (1 s): the ground station's static scene looked for again (its Δ and plans)
 
 
 class LiveFeed:
@@ -70,20 +72,26 @@ class LiveFeed:
         self.session.close()
 
 
-def serve(server, feed: LiveFeed, static: dict | None = None, rate: float = 50.0,
+def serve(server, feed: LiveFeed, static: Callable[[], dict | None] = lambda: None, rate: float = 50.0,
           stop: threading.Event | None = None) -> None:  # fmt: skip
-    """Draw ``feed``'s scene on ``server`` (a viser.ViserServer) at ``rate`` [Hz] until ``stop`` is set. ``static``:
-    the scene's static SceneUpdate as the ground station made it (its Δ and plans), else the lab's own."""
+    """Draw ``feed``'s scene on ``server`` (a viser.ViserServer) at ``rate`` [Hz] until ``stop`` is set.
+    ``static()``: the scene's static SceneUpdate as the ground station made it (its Δ and plans), or None while there
+    is none (the lab's own is drawn then); asked again every second, as a ground station may start after the view."""
     stop = stop or threading.Event()
     renderer = ViserRenderer(server)
     scene = feed.scene
     with feed.lock:
-        renderer.update(static if static is not None else scene.static_update(0))
+        renderer.update(scene.static_update(0))
+    drawn_static = None
     panel = server.gui.add_markdown("waiting for the lab …")
-    period, frame, given = 1.0 / rate, 0, {}
+    period, frame, loops, given = 1.0 / rate, 0, 0, {}
     next_at = time.monotonic()
     while not stop.is_set():
         feed.poll()
+        if loops % STATIC_EVERY == 0 and (mine := static()) is not None and mine != drawn_static:
+            renderer.update(mine)
+            drawn_static = mine
+        loops += 1
         # Nobody watching: keep the scene current, draw nothing (a page that connects gets the next frame whole).
         if server.get_clients():
             slow = frame % PANEL_EVERY == 0
