@@ -140,7 +140,11 @@ def cmd_up(args) -> int:
         from fleet import view
 
         viewer, url = view.spawn(run_dir)
-        obj, text = {**obj, "view": url}, text + f"\n\nlive view: {url}"
+        problem = view.wait_serving(viewer, url, view.VIEW_START_TIMEOUT, run_dir)
+        if problem is None:
+            obj, text = {**obj, "view": url}, text + f"\n\nlive view: {url}"
+        else:  # the fleet stays up without it
+            obj, text = {**obj, "view_failed": problem}, text + f"\n\nno live view: {problem}"
     out.report(obj, text + "\n\nCtrl-C stops the fleet.")
     try:
         code = supervisor.supervise()

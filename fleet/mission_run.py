@@ -140,9 +140,14 @@ def run_mission(
             from fleet import view as live_view
 
             viewer, url = live_view.spawn(run_dir)
-            emit({"event": "view", "url": url, "text": f"fleet run: live view at {url}"})
         if not supervisor.start_and_wait(60.0, world_up=False, on_started=start_ground_station):
             return EXIT_INFRA, run_dir
+        if viewer is not None:  # its address once it answers there (it serves before it reaches the lab)
+            problem = live_view.wait_serving(viewer, url, live_view.VIEW_START_TIMEOUT, run_dir)
+            if problem is None:
+                emit({"event": "view", "url": url, "text": f"fleet run: live view at {url}"})
+            else:  # the flight goes on without it
+                emit({"event": "view_failed", "url": url, "text": f"fleet run: no live view: {problem}"})
         return _fly(flight[0], run, stop, emit, mission, run_dir), run_dir
     finally:
         if viewer is not None:

@@ -26,6 +26,7 @@ from interfaces.lab import Lab, ZenohSecurity
 from interfaces.lab import load as load_lab
 
 VIEW_EXIT_POLL = 0.5  # s between checks that a live run is still alive
+VIEW_START_TIMEOUT = 30.0  # s for a spawned view to serve its page (its imports take ~1.5 s of CPU, more when loaded)
 
 
 def run_lab(run: RunInfo) -> Lab:
@@ -83,18 +84,21 @@ def view(run: RunInfo, host: str = "127.0.0.1", port: int | None = None, mode: s
 
         scene = Scene(lab)
         static_file = run.path / "scene.json"
-        feed = live_view.LiveFeed(scene, lab.zenoh.endpoint, lab.zenoh.prefix, observer_security(run, lab), truth)
+        # The page first: it is served (empty) while the feed waits for the lab's zenoh router to come up.
         server = start_server(host, port, lab)
         say(f"fleet view: live view of {run.name} at http://{host}:{port}/ (Ctrl-C stops it)")
-        if run.supervisor is not None:  # a simulated run; a real lab's flight (groundstation run) has no launcher
-            threading.Thread(target=_stop_when_gone, args=(run, stop), daemon=True).start()
-        relay = _foxglove_relay(scene, feed, host, offset, stop, say) if foxglove else None
+        feed = relay = None
         try:
+            feed = live_view.LiveFeed(scene, lab.zenoh.endpoint, lab.zenoh.prefix, observer_security(run, lab), truth)
+            if run.supervisor is not None:  # a simulated run; a real lab's flight (groundstation run) has no launcher
+                threading.Thread(target=_stop_when_gone, args=(run, stop), daemon=True).start()
+            relay = _foxglove_relay(scene, feed, host, offset, stop, say) if foxglove else None
             live_view.serve(server, feed, lambda: _static(static_file), rate, stop)
         finally:
             if relay is not None:
                 relay.join(timeout=2.0)
-            feed.close()
+            if feed is not None:
+                feed.close()
             server.stop()
         return 0
     from groundstation.view import replay
@@ -172,6 +176,34 @@ def spawn(run_dir: Path, host: str = "127.0.0.1", port: int | None = None):
         proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
     return proc, f"http://{host}:{port}/"
+
+
+def wait_serving(proc, url: str, timeout: float, run_dir: Path) -> str | None:
+    """Wait until the view :func:`spawn` started accepts connections at ``url``: None once it does, else why not (it
+    exited, or it was not serving within ``timeout`` s) with the last lines of its ``view.log``."""
+    problem = _wait_listening(proc, url, timeout)
+    if problem is None:
+        return None
+    lines = (run_dir / "view.log").read_text(errors="replace").splitlines()[-8:]
+    return problem + "".join(f"\n    {line}" for line in lines)
+
+
+def _wait_listening(proc, url: str, timeout: float) -> str | None:
+    import socket
+    import time
+    from urllib.parse import urlsplit
+
+    address = urlsplit(url)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            return f"the view exited ({proc.returncode})"
+        try:
+            socket.create_connection((address.hostname, address.port), timeout=0.5).close()
+            return None
+        except OSError:  # not listening yet
+            time.sleep(0.1)
+    return f"the view was not serving {url} within {timeout:g} s"
 
 
 def stop_spawned(proc) -> None:

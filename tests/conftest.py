@@ -32,6 +32,7 @@ OWN_PORT_TESTS = (
     "tests/vehicle_fw/test_signing.py",
     "tests/fleet/test_aggressive_climb.py",
     "tests/fleet/test_in_process.py",
+    "tests/fleet/test_view_spawn.py",
     "tests/missions/test_fidelity.py",
     "tests/missions/test_campaign.py",  # its trials fly in process; Ray picks free ports of its own
     "tests/groundstation/test_closed_loop.py::test_the_cbf_keeps",

@@ -68,6 +68,10 @@ class GroundBus:
             with self._lock:
                 self.malformed += 1
             return
+        self._keep(frame)
+
+    def _keep(self, frame: wire.MocapFrame) -> None:
+        """A decoded frame kept for :meth:`take_frames` (on zenoh's thread)."""
         with self._lock:
             self._frames.append(frame)
             self.frames_received += 1

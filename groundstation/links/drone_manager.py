@@ -68,6 +68,9 @@ class LinkParams:
     link_timeout: float = 0.5  # s without any packet: link down
     prestream: float = 0.3  # s of setpoints before asking for OFFBOARD
     heartbeat_period: float = 1.0  # s, the ground station's own HEARTBEAT
+    # s for the vehicle's HEARTBEAT (1 Hz on PX4 and ArduPilot) to confirm an acknowledged arm, disarm or mode change.
+    # Two heartbeats (2 s) are both lost one time in 25 at 20 % loss (an arm failed so in CI); five, one in 3000.
+    state_confirm_timeout: float = 5.0
     odometry_period_us: int = 20_000  # 50 Hz mocap forward
 
 
@@ -567,23 +570,25 @@ class DroneManager:
         )
 
     def arm(self) -> Operation:
+        confirm = self.params.state_confirm_timeout
         return self.start(
             Sequence(
                 "arm",
                 [
                     Command("arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)),
-                    Condition("arm", lambda m, _t: m.telemetry.armed, 2.0, "heartbeat still reports disarmed"),
+                    Condition("arm", lambda m, _t: m.telemetry.armed, confirm, "heartbeat still reports disarmed"),
                 ],
             )
         )
 
     def disarm(self, force: bool = False) -> Operation:
+        confirm = self.params.state_confirm_timeout
         return self.start(
             Sequence(
                 "disarm",
                 [
                     Command("disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 21196.0 if force else 0.0)),
-                    Condition("disarm", lambda m, _t: not m.telemetry.armed, 2.0, "heartbeat still reports armed"),
+                    Condition("disarm", lambda m, _t: not m.telemetry.armed, confirm, "heartbeat still reports armed"),
                 ],
             )
         )
@@ -596,7 +601,7 @@ class DroneManager:
 
     def start_offboard(self) -> Operation:
         """Ask for offboard control; the caller must be sending setpoints every tick meanwhile."""
-        prestream = self.params.prestream
+        prestream, confirm = self.params.prestream, self.params.state_confirm_timeout
         return self.start(
             Sequence(
                 "offboard",
@@ -608,7 +613,7 @@ class DroneManager:
                         "setpoints are not streaming",
                     ),
                     Command("offboard mode", mavlink.MAV_CMD_DO_SET_MODE, self.profile.offboard_mode),
-                    Condition("offboard", lambda m, _t: m.offboard, 2.0, "heartbeat does not report the mode"),
+                    Condition("offboard", lambda m, _t: m.offboard, confirm, "heartbeat does not report the mode"),
                 ],
             )
         )

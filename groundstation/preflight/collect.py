@@ -127,14 +127,9 @@ class MocapListener(GroundBus):
         super().__init__(z.endpoint, z.prefix, [], lockstep=False, security=z.security, connect_timeout=connect_timeout)
         self._clock_sub = self.session.declare_subscriber(key(self.prefix, SIM_CLOCK), self._on_clock)
 
-    def _on_frame(self, sample) -> None:
+    def _keep(self, frame: wire.MocapFrame) -> None:
+        """Each frame with when it arrived (a decode takes ~25 µs, well below the latencies measured)."""
         arrival, unix = time.monotonic_ns() // 1000, time.time_ns() // 1000
-        try:
-            frame = wire.decode_mocap(bytes(sample.payload))
-        except wire.WireError:
-            with self._lock:
-                self.malformed += 1
-            return
         with self._lock:
             self._fresh.append((frame, arrival))
             self.arrivals.append(FrameArrival(frame.seq, frame.stamp_us, arrival, unix))

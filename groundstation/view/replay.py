@@ -78,7 +78,7 @@ class Timeline:
 
 
 def _state(record: dict) -> wire.VehicleState:
-    """A recorded ``/gs/state`` message as the gs/state payload it was made from."""
+    """A recorded ``/gs/state`` message as the gs/state payload it was made from (v_L is not recorded: NaN)."""
 
     def vec(k):
         return np.array([np.nan if x is None else x for x in record[k]], dtype=float)
@@ -89,7 +89,7 @@ def _state(record: dict) -> wire.VehicleState:
 
     return wire.VehicleState(
         record["vehicle"], 0, 0, record["flags"], record["controller"], record["cable_mode"], vec("x_Q"), vec("v_Q"),
-        vec("x_L"), vec("x_L") * 0, vec("q"), vec("omega"), vec("F"), vec("x_ref"), vec("error"), num("thrust"),
+        vec("x_L"), np.full(3, np.nan), vec("q"), vec("omega"), vec("F"), vec("x_ref"), vec("error"), num("thrust"),
         num("battery_v"), num("battery_pct"),
     )  # fmt: skip
 
