@@ -137,8 +137,14 @@ def test_mocap_frames_on_zenoh_carry_their_stamp_and_the_configured_latency(tmp_
         frames, clocks = [], []
         end = time.monotonic() + 90
 
+        def judged():
+            """The frames published after the first clock this subscriber received: the two subscriptions reach the
+            world one after the other, so the first frames can come before any clock does (seen in CI)."""
+            return [f for f in sorted(frames, key=lambda f: f.seq) if f.seq >= clocks[0].mocap_frames] if clocks else []
+
         def covered():
-            return len(frames) >= 100 and clocks and clocks[-1].mocap_frames > min(f.seq for f in frames) + 100
+            mine = judged()
+            return len(mine) >= 100 and clocks[-1].mocap_frames > mine[99].seq
 
         while not covered() and time.monotonic() < end:
             kind, value = got.get(timeout=90)
@@ -147,13 +153,14 @@ def test_mocap_frames_on_zenoh_carry_their_stamp_and_the_configured_latency(tmp_
                 assert set(value.names) == {"q1", "q1_gripper", "cube"}
         # Frame n was published with the first clock whose count of published frames exceeds n: at the first tick
         # t_k with stamp + latency ≤ t_k.
-        frames.sort(key=lambda f: f.seq)
+        mine = judged()[:100]
+        assert len(mine) == 100, f"{len(mine)} frames after the first clock in 90 s"
         latency_us = round(latency * 1e6)
-        for f in frames[:100]:
+        for f in mine:
             clock = next(c for c in clocks if c.mocap_frames > f.seq)
             due_us, tick_us = f.stamp_us + latency_us, clock.time_us
             assert tick_us - 5000 < due_us <= tick_us, (f.seq, f.stamp_us, clock)
-        stamps = np.array([f.stamp_us for f in frames[:100]]) * 1e-6
+        stamps = np.array([f.stamp_us for f in mine]) * 1e-6
         np.testing.assert_allclose(np.diff(stamps), 1.0 / run.cfg.world.mocap.rate, atol=1e-6)
     finally:
         for s in subs:
