@@ -33,9 +33,10 @@ import numpy as np
 import yaml
 
 from fleet import launcher, runs
-from fleet.mission_run import EXIT_INVALID, validate
+from fleet.mission_run import validate
 from groundstation.missions.truth_judge import TruthPositions
 from interfaces.config_source import ConfigError
+from interfaces.exit_codes import EXIT_INVALID
 from interfaces.progress import Progress
 
 LIFTED_M = 0.1  # m the payload must rise, by truth, for a trial to count as carried
@@ -183,13 +184,13 @@ def run_campaign(
                f"{r['grasp_attempts']}  {r['message'][:70]}"  # fmt: skip
         print(json.dumps({"event": "trial", **r}) if as_json else line, flush=True)
 
-    if backend == "ray":
-        from fleet.campaign_ray import run_on_ray
+    with progress:  # the bar stopped however the trials end
+        if backend == "ray":
+            from fleet.campaign_ray import run_on_ray
 
-        run_on_ray(plan, command, processes, cfg, jobs, address, report_trial)
-    else:
-        _run_here(plan, command, processes, cfg, runs_root, jobs, report_trial)
-    progress.close()
+            run_on_ray(plan, command, processes, cfg, jobs, address, report_trial)
+        else:
+            _run_here(plan, command, processes, cfg, runs_root, jobs, report_trial)
     report = {"mission": mission.name, "trials": trials, "seed": seed, "spread_m": spread, "ideal_lab": ideal,
               "overrides": list(overrides),
               "backend": backend, "wall_time_s": time.monotonic() - started, "controllers": {},

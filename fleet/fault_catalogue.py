@@ -37,8 +37,9 @@ from pathlib import Path
 
 import yaml
 
-from fleet.mission_run import EXIT_INVALID, validate
+from fleet.mission_run import validate
 from interfaces.config_source import ConfigError
+from interfaces.exit_codes import EXIT_INVALID
 from interfaces.progress import Progress
 
 INJECT_AFTER = 2.0  # s into the carry (simulated for a mission fault, wall for a signal or link)
@@ -193,23 +194,23 @@ def run_catalogue(mission_path: Path, runs_root: Path, out_dir: Path | None = No
           f"{carry['payload']} by {', '.join(carry['by'])}, {clock or mission.head.clock or 'lockstep'}; runs in "
           f"{out_dir}", flush=True)  # fmt: skip
     base_seed = seed if seed is not None else (mission.head.seed if mission.head.seed is not None else cfg.seed)
-    progress = Progress(f"fleet faults {mission.name}", len(cases), "faults", as_json)
-    for n, case in enumerate(cases, 1):
-        row = fly_case(doc, mission_path, case, carry["by"][0], out_dir, seed, clock)
-        if not row.injected:  # the run failed before the carry: that is not the fault's doing; fly it once more
-            first = f"{row.outcome} before the fault was injected: {row.system}"
-            row = fly_case(doc, mission_path, case, carry["by"][0], out_dir, base_seed + 1, clock, attempt=2)
-            row.notes.insert(0, f"the first run (seed {base_seed}) ended {first[:300]}; flown again with seed "
-                                f"{base_seed + 1}")  # fmt: skip
-        rows.append(row)
-        if as_json:
-            print(json.dumps(asdict(row)), flush=True)
-        else:
-            print(f"[{n:2d}/{len(cases)}] {case.name:24s} exit {row.exit_code}  {'safe' if row.safe else 'NOT SAFE'}"
-                  f"  {row.system}", flush=True)  # fmt: skip
-        write_tables(rows, out_dir, mission.name, clock or mission.head.clock or "lockstep")
-        progress.advance(note=f"{case.name}: {'safe' if row.safe else 'NOT SAFE'}")
-    progress.close()
+    with Progress(f"fleet faults {mission.name}", len(cases), "faults", as_json) as progress:
+        for n, case in enumerate(cases, 1):
+            row = fly_case(doc, mission_path, case, carry["by"][0], out_dir, seed, clock)
+            if not row.injected:  # the run failed before the carry: that is not the fault's doing; fly it once more
+                first = f"{row.outcome} before the fault was injected: {row.system}"
+                row = fly_case(doc, mission_path, case, carry["by"][0], out_dir, base_seed + 1, clock, attempt=2)
+                row.notes.insert(0, f"the first run (seed {base_seed}) ended {first[:300]}; flown again with seed "
+                                    f"{base_seed + 1}")  # fmt: skip
+            rows.append(row)
+            verdict = "safe" if row.safe else "NOT SAFE"
+            if as_json:
+                print(json.dumps(asdict(row)), flush=True)
+            else:
+                print(f"[{n:2d}/{len(cases)}] {case.name:24s} exit {row.exit_code}  {verdict}  {row.system}",
+                      flush=True)  # fmt: skip
+            write_tables(rows, out_dir, mission.name, clock or mission.head.clock or "lockstep")
+            progress.advance(note=f"{case.name}: {verdict}")
     print(f"\n{sum(r.safe for r in rows)} of {len(rows)} faults ended safe; table: {out_dir / 'faults.md'}")
     return 0 if all(r.safe for r in rows) else 1
 

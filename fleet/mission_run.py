@@ -31,8 +31,7 @@ from pathlib import Path
 
 from fleet import fleet_file, launcher, runs
 from interfaces.config_source import ConfigError
-
-EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
+from interfaces.exit_codes import EXIT_FAILED, EXIT_INFRA, EXIT_INVALID, EXIT_OK
 
 
 def validate(mission_path: Path, overrides: tuple[str, ...] = ()):

@@ -39,9 +39,10 @@ def observer_security(run: RunInfo, lab: Lab) -> ZenohSecurity | None:
     """With ``--secure``, the view connects as the run's ``observer`` (fleet.zenoh_credentials), which may only read."""
     if lab.zenoh.security is None:
         return None
-    folder = run.path / "zenoh"
-    return ZenohSecurity(user="observer", password_file=str(folder / "observer.password"),
-                         tls_root_ca=str(folder / "ca.pem") if (folder / "ca.pem").exists() else None)  # fmt: skip
+    from fleet.zenoh_credentials import role_security
+    from interfaces.zenoh_security import Role
+
+    return role_security(run.path, Role.OBSERVER)
 
 
 def start_server(host: str, port: int, lab: Lab):
@@ -152,10 +153,7 @@ def _foxglove_relay(scene, feed, host: str, offset: int, stop: threading.Event, 
             full = k % 25 == 0  # every entity again once a second: a Foxglove that connects late gets them all
             with feed.lock:
                 t_ns = scene.time_us * 1000
-                messages = [("/tf", scene.transforms(t_ns))]
-                if full:
-                    messages.append(("/scene", scene.static_update(t_ns)))
-                messages.append(("/scene", scene.dynamic_update(t_ns, trails=full, given=None if full else given)))
+                messages = scene.messages(t_ns, full, given)
             for topic, msg in messages:
                 channels[topic].log(json.dumps(msg).encode(), log_time=t_ns)
             k += 1

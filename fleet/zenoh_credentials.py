@@ -71,6 +71,18 @@ def _certificates(folder: Path) -> tuple[Path, Path, Path]:
     return paths
 
 
+def role_security(run_dir: Path, role: Role) -> ZenohSecurity:
+    """The security block of ``role`` from the credentials :func:`make` wrote in ``run_dir/zenoh`` (also what a
+    session that joins the run later uses: a live view as ``observer``)."""
+    folder = run_dir / "zenoh"
+    return ZenohSecurity(user=role.value, password_file=str(_password_file(folder, role)),
+                         tls_root_ca=str(folder / "ca.pem"))  # fmt: skip
+
+
+def _password_file(folder: Path, role: Role) -> Path:
+    return folder / f"{role.value}.password"
+
+
 def make(run_dir: Path) -> dict[Role, ZenohSecurity]:
     """Fresh users, passwords and certificates in ``run_dir/zenoh``; the security block of each role."""
     folder = run_dir / "zenoh"
@@ -78,12 +90,10 @@ def make(run_dir: Path) -> dict[Role, ZenohSecurity]:
     passwords = {role: secrets.token_urlsafe(24) for role in Role}
     users = folder / "users.txt"
     _private(users, "".join(f"{r.value}:{p}\n" for r, p in passwords.items()).encode())
-    files = {}
     for role, password in passwords.items():
-        files[role] = folder / f"{role.value}.password"
-        _private(files[role], (password + "\n").encode())
-    ca, cert, key = _certificates(folder)
-    out = {role: ZenohSecurity(user=role.value, password_file=str(files[role]), tls_root_ca=str(ca)) for role in Role}
+        _private(_password_file(folder, role), (password + "\n").encode())
+    _ca, cert, key = _certificates(folder)
+    out = {role: role_security(run_dir, role) for role in Role}
     out[Role.WORLD] = out[Role.WORLD].model_copy(
         update={"users_file": str(users), "tls_certificate": str(cert), "tls_private_key": str(key)}
     )

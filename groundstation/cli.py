@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
 
 import yaml
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INFRA = 0, 1, 2, 3
+from interfaces.exit_codes import EXIT_FAILED, EXIT_INFRA, EXIT_INVALID, EXIT_OK
 
 
 def cmd_run(args) -> int:
@@ -68,7 +69,10 @@ def fly(mission, run_dir: Path, as_json: bool, truth_log: Path | None = None, ed
         (run_dir / "mission.yaml").write_text(text)
     else:
         shutil.copyfile(mission.source.file, run_dir / "mission.yaml")
-    (run_dir / "lab.json").write_text(mission.lab.model_dump_json(indent=1))
+    # Whole or not at all: a live view started with the run (fleet run --view) may read it at any moment.
+    aside = run_dir / "lab.json.partial"
+    aside.write_text(mission.lab.model_dump_json(indent=1))
+    os.replace(aside, run_dir / "lab.json")
     safety = mission.head.safety
     cbf = None
     if safety.cbf:

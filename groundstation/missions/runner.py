@@ -243,12 +243,9 @@ class MissionRunner:
         now, scene = self.gs.now_us, self.scene
         t_ns = now * 1000
         full = self._samples % SCENE_FULL_EVERY == 0
-        if full:
-            self.recorder.write("/scene", now, scene.static_update(t_ns))
         if full or self._samples % SCENE_EVERY == 0:
-            self.recorder.write("/tf", now, scene.transforms(t_ns))
-            update = scene.dynamic_update(t_ns, trails=full, given=None if full else self._given)
-            self.recorder.write("/scene", now, update)
+            for topic, message in scene.messages(t_ns, full, self._given):
+                self.recorder.write(topic, now, message)
         self._samples += 1
 
     def _record_vehicle(self, v) -> None:
@@ -282,5 +279,4 @@ class MissionRunner:
         if self.scene is not None:
             self.scene.on_step(step)
         if self.recorder is not None:
-            self.recorder.write("/steps", self.gs.now_us, {"index": rec.index, "kind": rec.kind, "label": rec.label,
-                                                          "outcome": rec.outcome, "message": rec.message})  # fmt: skip
+            self.recorder.write("/steps", self.gs.now_us, {k: v for k, v in step.items() if k != "t"})

@@ -320,15 +320,16 @@ def convert(P, R, listed, C, metres_per_unit, tolerance):
 
 
 def _matrix(rotation) -> np.ndarray:
-    """R from a 3×3 matrix or a quaternion (w, x, y, z); NaN where it cannot be one."""
+    """R from a 3×3 matrix or a quaternion (w, x, y, z); NaN (absent) for a quaternion with a NaN or an infinity,
+    zeros (invalid: det 0) for one of norm < 0.5, which is no rotation whatever its direction."""
     r = np.asarray(rotation, dtype=float)
     if r.shape == (3, 3):
         return r
     if r.shape == (4,):
         n = float(r @ r)
-        if not math.isfinite(n) or n < 0.25:  # norm < 0.5: not a rotation, whatever its direction
+        if not math.isfinite(n):
             return np.full((3, 3), np.nan)
-        return kernels.from_quat(r)
+        return np.zeros((3, 3)) if n < 0.25 else kernels.from_quat(r)
     raise ValueError(f"a rotation is a 3×3 matrix or a quaternion (w, x, y, z), not an array of shape {r.shape}")
 
 

@@ -17,7 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from groundstation.cli import EXIT_INFRA, EXIT_INVALID
+from groundstation.mocap import MOTIONCAPTURE_SYSTEMS, QTM_PORT, QTM_RT_VERSION
+from interfaces.exit_codes import EXIT_INFRA, EXIT_INVALID
 
 
 def add_parser(subparsers) -> None:
@@ -29,13 +30,15 @@ def add_parser(subparsers) -> None:
     q = systems.add_parser("qualisys", help="Qualisys QTM's real-time server (the qualisys extra: qtm-rt)")
     q.add_argument("lab", help="the lab's fleet file")
     q.add_argument("--host", help="QTM's address (default: the lab's world.mocap.host)")
-    q.add_argument("--port", type=int, help="QTM's little-endian RT port (default: world.mocap.port, else 22223)")
-    q.add_argument("--rt-version", default="1.25", help="the RT protocol version to ask for (default 1.25)")
+    q.add_argument("--port", type=int,
+                   help=f"QTM's little-endian RT port (default: world.mocap.port, else {QTM_PORT})")  # fmt: skip
+    q.add_argument("--rt-version", default=QTM_RT_VERSION,
+                   help=f"the RT protocol version to ask for (default {QTM_RT_VERSION})")  # fmt: skip
     _common(q)
     q.set_defaults(func=cmd_qualisys)
     m = systems.add_parser("motioncapture", help="Vicon, OptiTrack, VRPN or a mock (the motioncapture extra)")
     m.add_argument("lab", help="the lab's fleet file")
-    m.add_argument("--type", required=True, choices=("vicon", "optitrack", "vrpn", "mock"), dest="mocap_type")
+    m.add_argument("--type", required=True, choices=MOTIONCAPTURE_SYSTEMS, dest="mocap_type")
     m.add_argument("--host", help="the system's address (default: the lab's world.mocap.host, else localhost)")
     m.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="more of motioncapture.connect's configuration, e.g. interface_ip=… (OptiTrack), "
@@ -61,9 +64,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--password-file", help="with the lab's zenoh.security: that user's password file")
 
 
-def _prepare(args, system: str):
-    """The lab, the body selection, the core's parameters, a publisher factory and the reporter; InputError (or the
-    lab's ConfigError) if the input is wrong."""
+def _prepare(args, system: str, metres_per_unit: float):
+    """The lab, the body selection, the core's parameters (``metres_per_unit``: the system's length unit [m]), a
+    publisher factory and the reporter; InputError (or the lab's ConfigError) if the input is wrong."""
     from groundstation.mocap.bridge import BridgeParams, InputError, UpAxis, parse_selection
     from groundstation.mocap.publisher import MocapPublisher
     from groundstation.mocap.status import Reporter
@@ -84,8 +87,7 @@ def _prepare(args, system: str):
     if args.status and not Path(args.status).resolve().parent.is_dir():
         raise InputError(f"--status {args.status}: no such folder")
     mocap = lab.world.mocap
-    params = BridgeParams(up_axis=UpAxis(args.up_axis or mocap.up_axis), metres_per_unit=1e-3 if system == "qualisys"
-                          else 1.0)  # fmt: skip
+    params = BridgeParams(up_axis=UpAxis(args.up_axis or mocap.up_axis), metres_per_unit=metres_per_unit)
     reporter = Reporter(f"mocap {system}", args.status, args.print_every)
 
     def open_publisher() -> MocapPublisher:
@@ -98,11 +100,11 @@ def cmd_qualisys(args) -> int:
     import asyncio
 
     from groundstation.mocap.bridge import InputError, LinkError
-    from groundstation.mocap.qualisys import QTM_PORT, QtmOptions, QualisysBridge
+    from groundstation.mocap.qualisys import MM, QtmOptions, QualisysBridge
     from interfaces.config_source import ConfigError
 
     try:
-        lab, selection, params, open_publisher, reporter = _prepare(args, "qualisys")
+        lab, selection, params, open_publisher, reporter = _prepare(args, "qualisys", MM)
         host = args.host or lab.world.mocap.host
         if not host:
             raise InputError("no QTM host: pass --host or set world.mocap.host in the lab file")
@@ -127,7 +129,7 @@ def cmd_motioncapture(args) -> int:
     from interfaces.config_source import ConfigError
 
     try:
-        lab, selection, params, open_publisher, reporter = _prepare(args, "motioncapture")
+        lab, selection, params, open_publisher, reporter = _prepare(args, "motioncapture", 1.0)  # the library's metres
         config = {}
         for item in args.option:
             name, sep, value = item.partition("=")

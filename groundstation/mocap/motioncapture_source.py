@@ -31,14 +31,9 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from groundstation.mocap import MOTIONCAPTURE_SYSTEMS as SYSTEMS
 from groundstation.mocap.bridge import BridgeParams, FrameBuilder, InputError, LinkError, Sample, resolve_bodies
-
-SYSTEMS = ("vicon", "optitrack", "vrpn", "mock")
-
-
-def now_us() -> int:
-    """The bridge's clock: monotonic, µs (the frames' stamps)."""
-    return time.monotonic_ns() // 1000
+from interfaces.timing import monotonic_us
 
 
 @dataclass(frozen=True)
@@ -70,7 +65,7 @@ class MotioncaptureBridge:
         self.builder = FrameBuilder(chosen, params)
         self.state = "connecting"
         self.publisher = None
-        self.failure: str | None = None  # the library's exception in the reader thread
+        self.failure: str | None = None  # what ended the reader thread (the library's exception, or zenoh's)
         self.seen: set[str] = set()  # every rigid-body name the system reported
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -164,20 +159,30 @@ class MotioncaptureBridge:
             except Exception as exc:
                 self.failure = f"{type(exc).__name__}: {exc}"
                 return
-            arrival = now_us()
-            samples = [Sample(name, rb.position, (rb.rotation.w, rb.rotation.x, rb.rotation.y, rb.rotation.z))
-                       for name, rb in bodies.items()]  # fmt: skip
-            with self._lock:
-                if self._stop.is_set():
+            try:
+                if not self._take(bodies):
                     return
-                frame = self.builder.frame(samples, None, arrival)
-                self.seen.update(bodies)
-                self._last_frame = time.monotonic()
-                if self.state != "streaming":
-                    if self.state == "stalled":
-                        self.reporter.say(f"frames from {self.where} again")
-                    self.state = "streaming"
-            self.publisher.put(frame)
+            except Exception as exc:  # zenoh closed under the bridge, say: the link fails with why, not in silence
+                self.failure = f"{type(exc).__name__}: {exc}"
+                return
+
+    def _take(self, bodies) -> bool:
+        """One frame of the binding's bodies built and published; False once the bridge is stopping."""
+        arrival = monotonic_us()
+        samples = [Sample(name, rb.position, (rb.rotation.w, rb.rotation.x, rb.rotation.y, rb.rotation.z))
+                   for name, rb in bodies.items()]  # fmt: skip
+        with self._lock:
+            if self._stop.is_set():
+                return False
+            frame = self.builder.frame(samples, None, arrival)
+            self.seen.update(bodies)
+            self._last_frame = time.monotonic()
+            if self.state != "streaming":
+                if self.state == "stalled":
+                    self.reporter.say(f"frames from {self.where} again")
+                self.state = "streaming"
+        self.publisher.put(frame)
+        return True
 
     def _warn_unseen(self) -> None:
         with self._lock:
@@ -190,7 +195,7 @@ class MotioncaptureBridge:
 
     def status(self) -> dict:
         with self._lock:
-            core = self.builder.status(now_us())
+            core = self.builder.status(monotonic_us())
             seen = sorted(self.seen)
         return {
             "source": "motioncapture",

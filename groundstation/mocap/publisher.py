@@ -1,4 +1,4 @@
-"""The bridge's zenoh edge: one peer session on the lab's endpoint that puts each mocap frame on the run's
+"""The bridge's zenoh edge: one session on the lab's endpoint that puts each mocap frame on the run's
 ``mocap/frame`` key (interfaces.zenoh_session, the payload of interfaces.wire.encode_mocap), with blocking congestion
 control like every ``mocap/frame`` publisher (docs/interfaces.md: nothing dropped silently).
 
@@ -39,9 +39,10 @@ class MocapPublisher:
         self.published += 1
 
     def peers(self) -> int:
-        """Sessions this one is linked to (a connecting bridge with none reaches nobody); once closed, the last."""
+        """Sessions this one is linked to, whatever their role (a connecting bridge with none reaches nobody; a
+        listening one counts its clients, which zenoh lists neither as peers nor as routers); once closed, the last."""
         if not self.closed:
-            self._peers = len(list(self.session.info.peers_zid())) + len(list(self.session.info.routers_zid()))
+            self._peers = len(list(self.session.info.transports()))
         return self._peers
 
     def status(self) -> dict:

@@ -34,16 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from groundstation.mocap import QTM_PORT, QTM_RT_VERSION
 from groundstation.mocap.bridge import BridgeParams, FrameBuilder, LinkError, Sample, resolve_bodies
+from interfaces.timing import monotonic_us
 
-QTM_PORT = 22223  # QTM's RT server, little-endian
-RT_VERSION = "1.25"  # the RT protocol version asked for (qtm-rt's latest)
 MM = 1e-3  # m per QTM unit
-
-
-def now_us() -> int:
-    """The bridge's clock: monotonic, µs (the arrival stamps)."""
-    return time.monotonic_ns() // 1000
 
 
 def rotation_from_qtm(matrix9: Sequence[float]) -> np.ndarray:
@@ -76,7 +71,7 @@ def bodies_from_parameters(xml: bytes | str) -> tuple[list[str], float | None]:
 class QtmOptions:
     host: str
     port: int = QTM_PORT
-    version: str = RT_VERSION
+    version: str = QTM_RT_VERSION
     connect_timeout: float = 5.0  # s, to connect and agree the protocol version; also each command's answer
     stale: float = 0.5  # s without a frame while streaming: stalled
     give_up: float = 10.0  # s: a lost link not back by then ends the bridge
@@ -288,7 +283,7 @@ class QualisysBridge:
 
     # --- qtm-rt's callbacks ----------------------------------------------------------------------------------------
     def _on_packet(self, packet) -> None:
-        arrival = now_us()
+        arrival = monotonic_us()
         self._last_packet = time.monotonic()
         try:
             got = packet.get_6d()
@@ -362,7 +357,7 @@ class QualisysBridge:
         return {b.lab_name: b.system_name for b in self.builder.bodies} if self.builder else {}
 
     def status(self) -> dict:
-        core = self.builder.status(now_us()) if self.builder is not None else {"frames": None}
+        core = self.builder.status(monotonic_us()) if self.builder is not None else {"frames": None}
         qtm = {"bodies": self.names, "frequency_hz": self.frequency, "rt_protocol": self.o.version,
                "connections": self.connections}  # fmt: skip
         return {

@@ -29,9 +29,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from groundstation.links.drone_manager import LinkParams
 from groundstation.links.profiles import PROFILES, Profile
 from groundstation.preflight.observations import MocapObservation, Observations, VehicleObservation
+from interfaces.exit_codes import EXIT_FAILED, EXIT_OK
 from interfaces.lab import Lab, Vehicle
-
-EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 
 
 class Status(enum.Enum):
@@ -133,7 +132,7 @@ def param_rules(profile: Profile) -> tuple[ParamRule, ...]:
 
 def params_to_read(lab: Lab) -> dict[str, list[str]]:
     """vehicle → the parameter names to read back from it."""
-    return {v.name: [r.name for r in param_rules(PROFILES[v.mavlink.profile]) if r.applies(v)] for v in lab.vehicles}
+    return {v.name: _param_names(v) for v in lab.vehicles}
 
 
 # --- names -------------------------------------------------------------------------------------------------------

@@ -17,6 +17,8 @@ import json
 import sys
 import time
 
+from interfaces.exit_codes import EXIT_INVALID
+
 
 def add_parser(subparsers) -> None:
     """The ``check`` subcommand, on ``groundstation``'s subparsers."""
@@ -75,8 +77,8 @@ def cmd_check(args) -> int:
     except ConfigError as exc:
         print(f"groundstation check: invalid input, nothing checked:\n{exc}", file=sys.stderr)
         if args.json:
-            print(json.dumps({"exit_code": checks.EXIT_INVALID, "problems": [str(p) for p in exc.problems]}))
-        return checks.EXIT_INVALID
+            print(json.dumps({"exit_code": EXIT_INVALID, "problems": [str(p) for p in exc.problems]}))
+        return EXIT_INVALID
     results, elapsed = run(lab, mission, args.duration, args.timeout,
                            log=None if args.json else lambda m: print(m, file=sys.stderr, flush=True))  # fmt: skip
     code = checks.exit_code(results)

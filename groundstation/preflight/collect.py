@@ -53,14 +53,11 @@ from groundstation.preflight.observations import (
 )
 from interfaces import wire
 from interfaces.lab import Lab
+from interfaces.timing import monotonic_us
 from interfaces.zenoh_session import SIM_CLOCK, key
 
 TIMESYNC_PERIOD = 0.25  # s between TIMESYNC requests to each vehicle
 ORIGIN_WAIT = 1.5  # s for GPS_GLOBAL_ORIGIN once its request is acknowledged
-
-
-def _now_us() -> int:
-    return time.monotonic_ns() // 1000
 
 
 class PreflightManager(DroneManager):
@@ -129,14 +126,14 @@ class MocapListener(GroundBus):
 
     def _keep(self, frame: wire.MocapFrame) -> None:
         """Each frame with when it arrived (a decode takes ~25 µs, well below the latencies measured)."""
-        arrival, unix = time.monotonic_ns() // 1000, time.time_ns() // 1000
+        arrival, unix = monotonic_us(), time.time_ns() // 1000
         with self._lock:
             self._fresh.append((frame, arrival))
             self.arrivals.append(FrameArrival(frame.seq, frame.stamp_us, arrival, unix))
             self.frames_received += 1
 
     def _on_clock(self, sample) -> None:
-        arrival = time.monotonic_ns() // 1000
+        arrival = monotonic_us()
         try:
             c = wire.decode_clock(bytes(sample.payload))
         except wire.WireError:
@@ -190,7 +187,7 @@ def collect(lab: Lab, duration: float = 3.0, timeout: float = 5.0, log: Callable
                 obs.link_error = f"{exc} (another ground station, MAVSDK or a check may hold this vehicle's port)"
             except Exception as exc:  # a signing key that cannot be used
                 obs.link_error = f"{v.name}: {type(exc).__name__}: {exc}"
-        mocap.started_us = _now_us()
+        mocap.started_us = monotonic_us()
         try:
             listener = MocapListener(lab, connect_timeout=timeout)
         except Exception as exc:  # zenoh refuses: bad endpoint, credentials
@@ -203,7 +200,7 @@ def collect(lab: Lab, duration: float = 3.0, timeout: float = 5.0, log: Callable
             by_fd[m.sock.fileno()] = name
         ops: dict[str, dict[str, Operation]] = {}
         origin_ops: dict[str, Operation] = {}
-        started_us = _now_us()
+        started_us = monotonic_us()
         heartbeat_deadline = started_us + round(timeout * 1e6)
         window_end: int | None = None
         hard_end: int | None = None
@@ -214,7 +211,7 @@ def collect(lab: Lab, duration: float = 3.0, timeout: float = 5.0, log: Callable
             else:
                 time.sleep(0.005)
                 ready = set()
-            now = _now_us()
+            now = monotonic_us()
             for name, m in managers.items():
                 m.receive(now, name in ready)
                 if m.first_heartbeat_us is not None and name not in ops:  # its reads start at its first heartbeat
@@ -237,7 +234,7 @@ def collect(lab: Lab, duration: float = 3.0, timeout: float = 5.0, log: Callable
                 if not pending or now >= hard_end:
                     break
     finally:
-        end = _now_us()
+        end = monotonic_us()
         for m in managers.values():
             m.close()
         if listener is not None:

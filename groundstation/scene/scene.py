@@ -212,6 +212,15 @@ class Scene:
                                           spheres=[fx.sphere(0.03, HOSE, j) for j in joints]))  # fmt: skip
         return fx.scene_update(entities)
 
+    def messages(self, t_ns: int, full: bool, given: dict) -> list[tuple[str, dict]]:
+        """What a recording or a Foxglove client is sent at ``t_ns``, as (topic, message): on ``/tf`` every body's
+        frame, on ``/scene`` the moving entities changed since ``given``; with ``full``, every entity (the static
+        ones and the trails too), so that a reader that seeks or joins late has them all within one full period."""
+        out = [("/scene", self.static_update(t_ns))] if full else []
+        out.append(("/tf", self.transforms(t_ns)))
+        out.append(("/scene", self.dynamic_update(t_ns, trails=full, given=None if full else given)))
+        return out
+
     def transforms(self, t_ns: int) -> dict:
         """``world`` → every body seen so far."""
         return {"transforms": [fx.frame_transform(n, t_ns, p, q) for n, (p, q) in self.poses.items()]}
@@ -307,5 +316,5 @@ def mission_scene(mission, params: SceneParams = SceneParams()) -> Scene:
     """The scene of a validated mission (groundstation.missions.schema.Mission): its lab, the CBF's Δ when the
     mission flies with the CBF, and the payload's path of every planned step."""
     safety = mission.head.safety
-    plans = [np.asarray(plan.x_L)[:, 0, :] for plan in mission.plans.values()]
+    plans = [np.asarray(plan.x_L)[0] for plan in mission.plans.values()]  # x_L: (7, N, 3), order 0 the positions
     return Scene(mission.lab, params, safety.delta if safety.cbf else None, plans)

@@ -113,7 +113,7 @@ def test_a_matrix_that_is_no_rotation_leaves_the_body_out_as_invalid():
     mirrored = np.diag([1.0, 1.0, -1.0])
     for k, R in enumerate((sheared, mirrored, np.zeros(4))):
         assert builder.frame([Sample("q1", (0, 0, 0), R)], k, k).names == []
-    assert builder.status(3)["bodies"]["q1"]["invalid"] == 2  # the zero quaternion is NaN: a dropout only
+    assert builder.status(3)["bodies"]["q1"]["invalid"] == 3  # the zero quaternion too (docs/mocap-bridges.md)
     assert builder.status(3)["bodies"]["q1"]["dropouts"] == 3
 
 
@@ -372,6 +372,24 @@ def stop(bridge: subprocess.Popen, timeout: float = 15.0) -> tuple[int, str, str
     return bridge.returncode, out, err
 
 
+def bridged_frames(tmp_path: Path, qtm: FakeQtm, n: int, *args: str) -> tuple[list, int, str, str, dict]:
+    """`groundstation mocap qualisys` fed by ``qtm`` (closed after) on a lab that maps q1 to QTM's Quad1: the first
+    ``n`` frames a zenoh subscriber received, the bridge's exit code, stdout and stderr after a SIGTERM, and the
+    figures of its ``--status`` file."""
+    port = free_tcp_port()
+    sub = Subscriber(port)
+    status = tmp_path / "status.json"
+    bridge = start_bridge("qualisys", str(write_lab(tmp_path, port, {"q1": "Quad1"})), "--host", "127.0.0.1",
+                          "--port", str(qtm.port), "--status", str(status), *args)  # fmt: skip
+    try:
+        frames = sub.wait_for(n, bridge=bridge)
+    finally:
+        code, out, err = stop(bridge)
+        sub.close()
+        qtm.close()
+    return frames, code, out, err, json.loads(status.read_text()) if status.exists() else {}
+
+
 def moving_pose(n: int) -> tuple[tuple[float, float, float], np.ndarray]:
     """Quad1's pose in frame n: 1 mm further along x each frame, yawing 1° a frame (exact in float32 mm)."""
     return (1000.0 + n, -500.0, 750.0), rz(float(n % 360))
@@ -386,18 +404,7 @@ def test_the_qualisys_bridge_publishes_qtm_frames_on_mocap_frame_in_enu_metres_w
         return 5_000_000 + 10_000 * n, [moving_pose(n), plank, ((0.0, 0.0, 0.0), np.eye(3))]
 
     qtm = FakeQtm(["Quad1", "plank", "Wand"], frame)
-    port = free_tcp_port()
-    sub = Subscriber(port)
-    status = tmp_path / "status.json"
-    lab = write_lab(tmp_path, port, {"q1": "Quad1"})
-    bridge = start_bridge("qualisys", str(lab), "--host", "127.0.0.1", "--port", str(qtm.port), "--status",
-                          str(status), "--print-every", "1")  # fmt: skip
-    try:
-        frames = sub.wait_for(120, bridge=bridge)
-    finally:
-        code, out, err = stop(bridge)
-        sub.close()
-        qtm.close()
+    frames, code, out, err, figures = bridged_frames(tmp_path, qtm, 120, "--print-every", "1")
     assert code == 0, err
     assert "QTM's 6DOF bodies at 100 Hz: Quad1, plank, Wand" in out
     assert "left out (QTM has no rigid body for them): q1_gripper" in out
@@ -412,7 +419,6 @@ def test_the_qualisys_bridge_publishes_qtm_frames_on_mocap_frame_in_enu_metres_w
         np.testing.assert_allclose(so3.from_quat(frame.quaternions[0]), R, atol=1e-6)  # float32 rotation
         if "plank" in frame.names:
             np.testing.assert_allclose(frame.positions[1], [0.0, 2.0, 0.1], atol=1e-9)
-    figures = json.loads(status.read_text())
     assert figures["source"] == "qualisys" and figures["exit_code"] == 0 and figures["stamps"] == "capture"
     assert figures["bodies"]["q1"]["dropouts"] == 0 and figures["bodies"]["q1"]["rate_hz"] > 50
     plank = figures["bodies"]["plank"]
@@ -470,24 +476,12 @@ def test_a_qtm_link_lost_and_back_within_give_up_carries_on_with_stamps_that_nev
             return None
         return 5_000_000 + 10_000 * n, [moving_pose(n)]
 
-    qtm = FakeQtm(["Quad1"], frame)
-    port = free_tcp_port()
-    sub = Subscriber(port)
-    status = tmp_path / "status.json"
-    bridge = start_bridge("qualisys", str(write_lab(tmp_path, port, {"q1": "Quad1"})), "--host", "127.0.0.1",
-                          "--port", str(qtm.port), "--status", str(status))  # fmt: skip
-    try:
-        frames = sub.wait_for(100, bridge=bridge)
-    finally:
-        code, out, err = stop(bridge)
-        sub.close()
-        qtm.close()
+    frames, code, out, err, figures = bridged_frames(tmp_path, FakeQtm(["Quad1"], frame), 100)
     assert code == 0, err
     assert "the link to QTM at 127.0.0.1:" in err and "is lost (QTM closed the connection)" in err
     assert "the link to QTM is back" in out
     stamps = [f.stamp_us for f, _ in frames]
     assert all(b > a for a, b in itertools.pairwise(stamps))
-    figures = json.loads(status.read_text())
     assert figures["qtm"]["connections"] == 2 and figures["clock_restarts"] == 1 and figures["state"] == "stopped"
 
 
@@ -571,6 +565,7 @@ def test_the_motioncapture_bridge_publishes_the_mock_backends_bodies_stamped_at_
     assert figures["stamps"] == "receipt" and figures["latency"]["absolute_ms"] is None
     assert figures["rate_hz"] > 25 and figures["bodies"]["plank"]["system_name"] == "Tilted"
     assert figures["ignored_bodies"] == ["Wand"] and figures["zenoh"]["mode"] == "listen"
+    assert figures["zenoh"]["peers"] == 1  # our subscriber, a client of the listening bridge
     assert figures["interval_jitter_p99_ms"] is not None
 
 

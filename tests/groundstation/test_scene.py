@@ -151,3 +151,13 @@ def test_the_panel_reports_mode_armed_battery_and_the_current_step(triangle):
     assert (q1["mode"], q1["armed"], q1["battery_v"], q1["battery_pct"], q1["magnet"]) == (
         "centralized", True, 15.2, 80.0, True)  # fmt: skip
     assert panel["step"]["label"] == "carry triangle"
+
+
+def test_a_planned_step_is_drawn_through_every_node_of_its_plans_payload_path():
+    mission = schema.load("missions/planned_carry.yaml")
+    (plan,) = mission.plans.values()
+    entities = {e["id"]: e for e in mission_scene(mission).static_update(0)["entities"]}
+    points = entities["plan/0"]["lines"][0]["points"]
+    drawn = np.array([[p[k] for k in "xyz"] for p in points])
+    assert drawn.shape == (plan.x_L.shape[1], 3) and plan.x_L.shape[1] > 10
+    np.testing.assert_allclose(drawn, plan.x_L[0])  # the positions, node by node
