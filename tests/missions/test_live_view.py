@@ -136,9 +136,11 @@ def test_the_live_view_draws_each_vehicle_cable_gripper_and_payload_and_they_mov
     wait_for("the scene's nodes", lambda: set(NODES) <= set(scene_names(page)), 90, proc)
     start = wait_for("q1's frame placed", lambda: node_position(page, "/frames/q1"), 30, proc)
     page.screenshot(path=run_dir / "view-1.png")
-    # The side panel: the ground station's state (gs/state, routed to the view by the world) and the step.
-    wait_for("the panel: a step and q1 armed", lambda: panel_says(page, "step ", "q1", "yes") or None, 20, proc)
-    # The vehicle flies (takes off, crosses 2 m, grasps, carries): its frame in the browser moves by more than 0.3 m.
+    # The side panel: the ground station's state (gs/state, routed to the view by the world) and the step. The
+    # scene is drawn from the world's mocap before the ground station is up, and a fresh checkout's first ground
+    # station compiles its kernels (numba, cached after): 37 s of wall time with one core busy, so a minute and a half.
+    wait_for("the panel: a step and q1 armed", lambda: panel_says(page, "step ", "q1", "yes") or None, 90, proc)
+    # The vehicle flies (takes off by 1.5 m, moves 1.1 m): its frame in the browser moves by more than 0.3 m.
     wait_for("q1 moving in the browser",
              lambda: np.linalg.norm(node_position(page, "/frames/q1") - start) > 0.3, 120, proc)  # fmt: skip
     page.screenshot(path=run_dir / "view.png")
