@@ -28,8 +28,8 @@ STATIC_EVERY = 50  # loops (1 s): the ground station's static scene looked for a
 class LiveFeed:
     """The lab's keys into ``scene``. Each key's samples wait in a bounded ring on zenoh's side (no Python runs per
     sample: the world puts truth every tick); :meth:`poll` takes what arrived and feeds the scene, under ``lock``
-    (the Foxglove relay reads the scene from another thread). Truth and the ground-station states keep only their
-    newest samples (a view needs no more); mocap frames and steps keep the last RING of them."""
+    (the Foxglove relay reads the scene from another thread). Truth keeps only its newest sample (a view needs no
+    more); mocap frames, steps and the ground-station states (every vehicle's, on one subscription) the last RING."""
 
     RING = 64  # samples a key keeps between polls: a tenth of a second of a lockstep run's mocap at 5× real time
 
